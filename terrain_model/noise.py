@@ -1,0 +1,196 @@
+"""Cycles-exact Perlin noise in vectorised numpy (float32).
+
+Implements ``../shared/specs/cycles-nodes.md`` §1–§3: Bob Jenkins' lookup3
+hash ("final" only), 3-D gradient noise with quintic fade, the 0.9820 scale,
+the precision-preserving 100 000 wrap of Blender 4.2+, and the Noise Texture
+node's fBm (3-D, Normalize on/off, fractional Detail).
+
+All inputs are converted to float32 and all arithmetic stays in float32 so that
+results match Cycles renders to about 1e-7.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_F32 = np.float32
+_U32 = np.uint32
+
+#: The 3-D noise normaliser Cycles inherits from OSL.
+SNOISE3_SCALE = _F32(0.9820)
+
+
+def _rotl(x: np.ndarray, k: int) -> np.ndarray:
+    return (x << _U32(k)) | (x >> _U32(32 - k))
+
+
+def _final(a, b, c):
+    c ^= b
+    c -= _rotl(b, 14)
+    a ^= c
+    a -= _rotl(c, 11)
+    b ^= a
+    b -= _rotl(a, 25)
+    c ^= b
+    c -= _rotl(b, 16)
+    a ^= c
+    a -= _rotl(c, 4)
+    b ^= a
+    b -= _rotl(a, 14)
+    c ^= b
+    c -= _rotl(b, 24)
+    return c
+
+
+def hash3_u32(kx, ky, kz) -> np.ndarray:
+    """lookup3 hash of three 32-bit keys (int arrays, two's complement) → uint32."""
+    with np.errstate(over="ignore"):
+        kx = np.asarray(kx).astype(np.int64).astype(_U32)
+        ky = np.asarray(ky).astype(np.int64).astype(_U32)
+        kz = np.asarray(kz).astype(np.int64).astype(_U32)
+        init = _U32(0xDEADBEEF + (3 << 2) + 13)
+        a = np.full(np.broadcast(kx, ky, kz).shape, init, dtype=_U32)
+        b = a.copy()
+        c = a.copy()
+        c += kz
+        b += ky
+        a += kx
+        return _final(a, b, c)
+
+
+def hash2_u32(kx, ky) -> np.ndarray:
+    """lookup3 hash of two 32-bit keys → uint32."""
+    with np.errstate(over="ignore"):
+        kx = np.asarray(kx).astype(np.int64).astype(_U32)
+        ky = np.asarray(ky).astype(np.int64).astype(_U32)
+        init = _U32(0xDEADBEEF + (2 << 2) + 13)
+        a = np.full(np.broadcast(kx, ky).shape, init, dtype=_U32)
+        b = a.copy()
+        c = a.copy()
+        b += ky
+        a += kx
+        return _final(a, b, c)
+
+
+def float_bits(x) -> np.ndarray:
+    """The float32 bit pattern of ``x`` as uint32."""
+    return np.asarray(x, dtype=_F32).view(_U32)
+
+
+def hash_float2_to_float(x, y) -> np.ndarray:
+    """Cycles' ``hash_float2_to_float``: hash of two float bit patterns → [0, 1]."""
+    h = hash2_u32(float_bits(x), float_bits(y))
+    return (h.astype(_F32) * _F32(1.0 / 4294967296.0)).astype(_F32)
+
+
+def random_float3_offset(seed: float) -> np.ndarray:
+    """Cycles' seed offset for Noise Texture colour/distortion, shape (3,), in [100, 200]."""
+    s = _F32(seed)
+    comps = [hash_float2_to_float(s, _F32(k)) for k in range(3)]
+    return (_F32(100.0) + _F32(100.0) * np.array(comps, dtype=_F32)).astype(_F32)
+
+
+def _fade(t):
+    return (t * t) * (t * (t * (_F32(6.0) * t - _F32(15.0)) + _F32(10.0)))
+
+
+def _grad(h, x, y, z):
+    h4 = h & _U32(15)
+    u = np.where(h4 < 8, x, y)
+    v = np.where(h4 < 4, y, np.where((h4 == 12) | (h4 == 14), x, z))
+    u = np.where((h4 & _U32(1)) != 0, -u, u)
+    v = np.where((h4 & _U32(2)) != 0, -v, v)
+    return u + v
+
+
+def _lerp(a, b, t):
+    return a + t * (b - a)
+
+
+def wrap_coordinate(p) -> np.ndarray:
+    """Blender 4.2+ precision wrap: remainder(p, 1e5) (+0.5 where |p| ≥ 1e6)."""
+    p = np.asarray(p, dtype=_F32)
+    corr = np.where(np.abs(p) >= _F32(1.0e6), _F32(0.5), _F32(0.0)).astype(_F32)
+    return (np.fmod(p, _F32(100000.0)) + corr).astype(_F32)
+
+
+def perlin3(x, y, z) -> np.ndarray:
+    """Raw 3-D Perlin value (no scale, no wrap), float32, magnitude ≲ 1."""
+    x = np.asarray(x, dtype=_F32)
+    y = np.asarray(y, dtype=_F32)
+    z = np.asarray(z, dtype=_F32)
+    fx0 = np.floor(x)
+    fy0 = np.floor(y)
+    fz0 = np.floor(z)
+    X = fx0.astype(np.int64)
+    Y = fy0.astype(np.int64)
+    Z = fz0.astype(np.int64)
+    fx = (x - fx0).astype(_F32)
+    fy = (y - fy0).astype(_F32)
+    fz = (z - fz0).astype(_F32)
+    u, v, w = _fade(fx), _fade(fy), _fade(fz)
+    one = _F32(1.0)
+
+    def corner(i, j, k):
+        return _grad(hash3_u32(X + i, Y + j, Z + k),
+                     fx - one if i else fx, fy - one if j else fy, fz - one if k else fz)
+
+    # x first (4 lerps), then y (2), then z (1), as the SIMD CPU kernel does.
+    x00 = _lerp(corner(0, 0, 0), corner(1, 0, 0), u)
+    x10 = _lerp(corner(0, 1, 0), corner(1, 1, 0), u)
+    x01 = _lerp(corner(0, 0, 1), corner(1, 0, 1), u)
+    x11 = _lerp(corner(0, 1, 1), corner(1, 1, 1), u)
+    y0 = _lerp(x00, x10, v)
+    y1 = _lerp(x01, x11, v)
+    return _lerp(y0, y1, w).astype(_F32)
+
+
+def snoise3(points) -> np.ndarray:
+    """Signed Cycles noise at ``points`` (..., 3) → (...) float32 in ≈[-1, 1].
+
+    Non-finite inputs give 0 (Cycles' ``ensure_finite`` behaviour on the result).
+    """
+    p = np.asarray(points, dtype=_F32)
+    finite = np.all(np.isfinite(p), axis=-1)
+    p = np.where(finite[..., None], p, _F32(0.0))
+    q = wrap_coordinate(p)
+    r = SNOISE3_SCALE * perlin3(q[..., 0], q[..., 1], q[..., 2])
+    return np.where(finite, r, _F32(0.0)).astype(_F32)
+
+
+def noise3(points) -> np.ndarray:
+    """Unsigned Cycles noise (RSL ``noise``): 0.5·snoise3 + 0.5, ≈[0, 1], float32."""
+    return (_F32(0.5) * snoise3(points) + _F32(0.5)).astype(_F32)
+
+
+def noise_texture_fac(vector, scale=5.0, detail=2.0, roughness=0.5, lacunarity=2.0,
+                      normalize=True) -> np.ndarray:
+    """The Noise Texture node's Fac output (3-D fBm, no distortion), float32.
+
+    ``vector`` is (..., 3); the other arguments are the node's socket values.
+    """
+    p = (np.asarray(vector, dtype=_F32) * _F32(scale)).astype(_F32)
+    detail = float(np.clip(detail, 0.0, 15.0))
+    roughness = _F32(max(roughness, 0.0))
+    lacunarity = _F32(lacunarity)
+    fscale = _F32(1.0)
+    amp = _F32(1.0)
+    maxamp = _F32(0.0)
+    total = np.zeros(p.shape[:-1], dtype=_F32)
+    for _ in range(int(detail) + 1):
+        total = (total + amp * snoise3(fscale * p)).astype(_F32)
+        maxamp = _F32(maxamp + amp)
+        amp = _F32(amp * roughness)
+        fscale = _F32(fscale * lacunarity)
+    rmd = _F32(detail - np.floor(detail))
+    half = _F32(0.5)
+    if rmd != 0:
+        total2 = (total + amp * snoise3(fscale * p)).astype(_F32)
+        if normalize:
+            a = half * total / maxamp + half
+            b = half * total2 / (maxamp + amp) + half
+            return _lerp(a, b, rmd).astype(_F32)
+        return _lerp(total, total2, rmd).astype(_F32)
+    if normalize:
+        return (half * total / maxamp + half).astype(_F32)
+    return total
