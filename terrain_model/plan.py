@@ -1,0 +1,301 @@
+"""The compiled form of a layer tree: every constant the back ends need.
+
+The numpy reference, the Cycles node builder and the RSL exporter all read a
+:class:`ScenePlan` rather than the raw :class:`~.layers.Layer` tree, so the three
+agree on every float32 constant, every octave and every switched-off feature.
+
+Simulate only what is needed: a turbulence that is identically zero, a bump
+that cannot move the normal, a switched-off limit or crossover noise without
+limits is simply absent (``None`` / not listed).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .colour import srgb_to_linear
+from .layers import Layer, NoiseParams, iter_preorder
+from .noise import hash3_u32
+
+_F32 = np.float32
+
+#: Offset slots of a layer's five turbulences (spec §4.1: distinct offsets o1..o3).
+SLOT_COLOUR_1, SLOT_COLOUR_2, SLOT_COLOUR_3, SLOT_BUMP, SLOT_CROSSOVER = range(5)
+#: Offsets lie in [-OFFSET_RANGE_M/2, OFFSET_RANGE_M/2) metres on each axis.
+OFFSET_RANGE_M = 1000.0
+#: An octave whose noise input |P + o|·f_i would exceed this is dropped: beyond it
+#: float32 keeps fewer than 7 bits below the lattice cell (noise turns to steps).
+MAX_NOISE_INPUT = float(2 ** 17)
+
+
+def layer_noise_offset(seed: int, slot: int) -> np.ndarray:
+    """Fixed offset vector o (metres, float32 (3,)) for a layer's turbulence.
+
+    o_k = (hash3(seed, slot, k) / 2³²) · 1000 − 500 for k = x, y, z, with the
+    lookup3 hash of ``noise.hash3_u32``. Distinct slots give the three colour
+    turbulences, the bump and the crossover noise distinct, repeatable patterns.
+    """
+    h = hash3_u32(np.full(3, seed), np.full(3, slot), np.arange(3))
+    unit = h.astype(np.float64) / 4294967296.0
+    return (unit * OFFSET_RANGE_M - OFFSET_RANGE_M / 2).astype(_F32)
+
+
+@dataclass(frozen=True)
+class TurbulencePlan:
+    """T(P) = Σ_i amplitudes[i] · |snoise3((P + offset) · frequencies[i])|.
+
+    ``frequencies``/``amplitudes`` are float32 (n,), n ≥ 1; ``offset`` float32 (3,).
+    ``frequency``, ``amplitude``, ``persistence`` are the float32 inputs that
+    reproduce the table (f_0, a_0, p).
+    ``warnings`` lists octaves that were dropped and why.
+    """
+
+    frequencies: np.ndarray
+    amplitudes: np.ndarray
+    offset: np.ndarray
+    persistence: np.float32 = _F32(0.5)
+    warnings: tuple = ()
+
+    @property
+    def frequency(self) -> np.float32:
+        return self.frequencies[0]
+
+    @property
+    def amplitude(self) -> np.float32:
+        return self.amplitudes[0]
+
+    @property
+    def octaves(self) -> int:
+        return int(self.frequencies.shape[0])
+
+    @property
+    def upper_bound(self) -> float:
+        """Largest value T can take (Σ a_i, as |snoise3| ≤ 1)."""
+        return float(np.sum(self.amplitudes, dtype=np.float64))
+
+
+def octave_table(noise: NoiseParams, frequency_scale: float = 1.0, amplitude_scale: float = 1.0,
+                 max_coordinate_m: float = 1.0e4, max_octaves: int | None = None):
+    """Per-octave float32 frequencies and amplitudes, and warnings.
+
+    f_0 = f32(f·frequency_scale), a_0 = f32(a·amplitude_scale), then in float32
+    f_{i+1} = f_i / p and a_{i+1} = a_i · p (spec §3.1) — the very operations the
+    Cycles Turbulence group performs with Math nodes, so both agree bit for bit.
+    Octaves are dropped (with a warning) when a_i rounds to 0, f_i is not finite,
+    or max_coordinate_m · f_i exceeds :data:`MAX_NOISE_INPUT`; ``max_octaves``
+    caps the count (quality settings).
+    """
+    f = _F32(float(noise.frequency) * float(frequency_scale))
+    a = _F32(float(noise.amplitude) * float(amplitude_scale))
+    p = _F32(noise.persistence)
+    n = int(noise.octaves) if max_octaves is None else min(int(noise.octaves), int(max_octaves))
+    freqs, amps, warnings = [], [], []
+    if a == 0.0 or n <= 0:
+        return np.zeros(0, _F32), np.zeros(0, _F32), ()
+    with np.errstate(over="ignore", under="ignore"):
+        for i in range(n):
+            if not np.isfinite(f) or max_coordinate_m * float(f) > MAX_NOISE_INPUT:
+                warnings.append(
+                    f"octaves {i}..{n - 1} dropped: frequency {float(f):.3g}/m is finer than "
+                    f"float32 resolves over ±{max_coordinate_m:.3g} m")
+                break
+            if a == 0.0:
+                warnings.append(f"octaves {i}..{n - 1} dropped: amplitude underflows to 0")
+                break
+            freqs.append(f)
+            amps.append(a)
+            f = _F32(f / p)
+            a = _F32(a * p)
+    return np.array(freqs, _F32), np.array(amps, _F32), tuple(warnings)
+
+
+def plan_turbulence(noise: NoiseParams, offset, frequency_scale=1.0, amplitude_scale=1.0,
+                    max_coordinate_m=1.0e4, max_octaves=None) -> TurbulencePlan | None:
+    """A :class:`TurbulencePlan`, or None when T is identically 0."""
+    f, a, w = octave_table(noise, frequency_scale, amplitude_scale, max_coordinate_m, max_octaves)
+    if f.shape[0] == 0:
+        return None
+    return TurbulencePlan(f, a, np.asarray(offset, _F32), _F32(noise.persistence), w)
+
+
+@dataclass(frozen=True)
+class MaskTerm:
+    """One limit: ``smoothstep(lower + rn, upper + rn, x)`` if rising, else 1 − that.
+
+    ``quantity`` is "height" (metres above the lowest point) or "slope" (degrees).
+    ``lower``/``upper`` are float32; ``lower == upper`` means a hard step
+    (x ≥ lower + rn), never a division by zero.
+    """
+
+    kind: str       # min_height | max_height | min_slope | max_slope
+    quantity: str   # height | slope
+    lower: np.float32
+    upper: np.float32
+    rising: bool
+
+    @property
+    def hard(self) -> bool:
+        return bool(self.upper <= self.lower)
+
+
+@dataclass(frozen=True)
+class BumpPlan:
+    turbulence: TurbulencePlan
+    distance_m: np.float32
+    """The displacement scale (Bump node Distance), metres."""
+
+
+@dataclass(frozen=True)
+class LayerPlan:
+    """Everything the back ends need for one layer, in pre-order position ``index``."""
+
+    index: int
+    name: str
+    depth: int
+    parent: int
+    """Pre-order index of the parent layer's plan, −1 for the root."""
+    colours_linear: np.ndarray
+    """float32 (4, 3), scene-linear RGB (from the sRGB colours)."""
+    colour_turbulence: tuple
+    """(t1, t2, t3): TurbulencePlan or None each; None means a mix factor of 0."""
+    bump: BumpPlan | None
+    mask_terms: tuple
+    crossover: TurbulencePlan | None
+    ka: np.float32
+    kd: np.float32
+    enabled: bool = True
+
+    @property
+    def is_root(self) -> bool:
+        return self.parent < 0
+
+    @property
+    def constant_colour(self) -> bool:
+        return all(t is None for t in self.colour_turbulence)
+
+
+@dataclass(frozen=True)
+class ScenePlan:
+    """The enabled layers in evaluation order (pre-order), and the terrain facts used."""
+
+    layers: tuple
+    height_range_m: float
+    max_coordinate_m: float
+    warnings: tuple = ()
+
+    def children_of(self, index: int):
+        return [lp for lp in self.layers if lp.parent == index]
+
+
+def _hardened(lower: float, upper: float, noise_bound: float):
+    """float32 band edges; a band too thin for float32 at its magnitude becomes a hard step.
+
+    Both back ends add the crossover noise (≤ noise_bound) to both edges; if
+    float32 could round ``upper + rn`` onto ``lower + rn`` the band is made an
+    explicit hard step so that the reference and Cycles agree.
+    """
+    lo = _F32(lower)
+    hi = _F32(upper)
+    magnitude = max(abs(float(lo)), abs(float(hi))) + noise_bound
+    if float(hi) - float(lo) <= 8.0 * float(np.spacing(_F32(magnitude))):
+        hi = lo
+    return lo, hi
+
+
+def _mask_terms(layer: Layer, height_range_m: float, noise_bound: float):
+    c = layer.conditions
+    scale = float(height_range_m) if c.height_unit == "ratio" else 1.0
+    ch = c.crossover_height * scale
+    cs = c.crossover_slope
+    terms = []
+    if c.use_min_height:
+        v = c.min_height * scale
+        lo, hi = _hardened(v, v + ch, noise_bound)
+        terms.append(MaskTerm("min_height", "height", lo, hi, True))
+    if c.use_max_height:
+        v = c.max_height * scale
+        lo, hi = _hardened(v - ch, v, noise_bound)
+        terms.append(MaskTerm("max_height", "height", lo, hi, False))
+    if c.use_min_slope:
+        lo, hi = _hardened(c.min_slope, c.min_slope + cs, noise_bound)
+        terms.append(MaskTerm("min_slope", "slope", lo, hi, True))
+    if c.use_max_slope:
+        lo, hi = _hardened(c.max_slope - cs, c.max_slope, noise_bound)
+        terms.append(MaskTerm("max_slope", "slope", lo, hi, False))
+    return tuple(terms)
+
+
+def plan_layer(layer: Layer, index: int, depth: int, parent: int, height_range_m: float,
+               max_coordinate_m: float, max_colour_octaves=None, max_bump_octaves=None,
+               is_root: bool = False) -> LayerPlan:
+    """Compile one layer (see :func:`plan_scene`)."""
+    colours = srgb_to_linear(np.asarray(layer.colours, dtype=np.float64)).astype(_F32)
+    seed = int(layer.noise_seed)
+    coord = max_coordinate_m + OFFSET_RANGE_M / 2
+
+    def colour_t(slot):
+        return plan_turbulence(layer.colour_noise, layer_noise_offset(seed, slot),
+                               max_coordinate_m=coord, max_octaves=max_colour_octaves)
+
+    c1, c2, c3, c4 = (tuple(float(v) for v in c) for c in colours)
+    t1 = colour_t(SLOT_COLOUR_1) if c1 != c2 else None
+    t2 = colour_t(SLOT_COLOUR_2) if c3 != c4 else None
+    t3 = colour_t(SLOT_COLOUR_3) if not (c1 == c2 == c3 == c4) else None
+
+    bump = None
+    b = layer.bump
+    if b.enabled and b.size_m > 0:
+        bt = plan_turbulence(b.noise, layer_noise_offset(seed, SLOT_BUMP),
+                             frequency_scale=b.mimic, amplitude_scale=b.bumpiness,
+                             max_coordinate_m=coord, max_octaves=max_bump_octaves)
+        if bt is not None:
+            bump = BumpPlan(bt, _F32(b.size_m))
+
+    terms = ()
+    crossover = None
+    if not is_root and layer.conditions.any_limit():
+        if layer.conditions.use_crossover_noise:
+            crossover = plan_turbulence(layer.conditions.crossover_noise,
+                                        layer_noise_offset(seed, SLOT_CROSSOVER),
+                                        max_coordinate_m=coord)
+        bound = crossover.upper_bound if crossover is not None else 0.0
+        terms = _mask_terms(layer, height_range_m, bound)
+
+    return LayerPlan(index=index, name=layer.name, depth=depth, parent=parent,
+                     colours_linear=colours, colour_turbulence=(t1, t2, t3), bump=bump,
+                     mask_terms=terms, crossover=crossover, ka=_F32(layer.ka), kd=_F32(layer.kd),
+                     enabled=True)
+
+
+def plan_scene(root: Layer, height_range_m: float, max_coordinate_m: float = 1.0e4,
+               max_colour_octaves=None, max_bump_octaves=None) -> ScenePlan:
+    """Compile the enabled layers of a tree, in pre-order (spec §4.4).
+
+    A disabled layer is left out together with its whole subtree.
+    ``height_range_m`` converts ratio conditions to metres (0 for a flat map:
+    ratio limits then sit at 0 m and become hard steps). ``max_coordinate_m``
+    bounds |P| over the terrain (for the octave cap).
+    """
+    plans = []
+    warnings = []
+    index_map = {}
+    skipped = set()
+    for entry in iter_preorder(root):
+        if entry.parent in skipped or not entry.layer.enabled:
+            skipped.add(entry.index)
+            continue
+        parent = index_map.get(entry.parent, -1)
+        lp = plan_layer(entry.layer, len(plans), entry.depth, parent, height_range_m,
+                        max_coordinate_m, max_colour_octaves, max_bump_octaves,
+                        is_root=entry.index == 0)
+        index_map[entry.index] = lp.index
+        plans.append(lp)
+        for t in (*lp.colour_turbulence, lp.bump.turbulence if lp.bump else None, lp.crossover):
+            if t is not None:
+                warnings.extend(f"layer {lp.name!r}: {w}" for w in t.warnings)
+    if not plans:
+        raise ValueError("layers[0].enabled: the base layer cannot be disabled")
+    return ScenePlan(tuple(plans), float(height_range_m), float(max_coordinate_m),
+                     tuple(dict.fromkeys(warnings)))

@@ -1,0 +1,341 @@
+"""The whole scene as plain dataclasses (spec §5), with validation.
+
+Coordinates: the map is centred on the origin, x points east, y north, z up,
+all in metres; heights (z) are metres above the terrain's lowest sample.
+Angles are degrees. Compass directions (camera heading, sun azimuth) are
+measured from north, clockwise (90 = east), as in Terragen.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .errors import SceneValidationError
+from .layers import HEIGHT_UNITS, Layer, NoiseParams, iter_preorder
+
+SCHEMA_VERSION = 1
+
+GENERATOR_KINDS = ("subdivide_displace", "perlin", "ridged_perlin", "multi_perlin",
+                   "ridged_multi_perlin")
+NODATA_POLICIES = ("fill", "reject")
+
+
+@dataclass
+class GeneratorSpec:
+    """A procedurally generated heightmap (see ``generators.generate``)."""
+
+    kind: str = "ridged_multi_perlin"
+    width: int = 257
+    height: int = 257
+    seed: int = 1
+    relief_m: float = 60.0
+    """Height of the highest point above the lowest, metres."""
+    params: dict = field(default_factory=dict)
+    """Generator-specific keywords (feature_size_m, octaves, roughness, ...)."""
+
+
+@dataclass
+class TerrainSpec:
+    """Where the heights come from and how they become a mesh."""
+
+    path: str | None = None
+    """Heightmap file, relative to the scene file's folder (or absolute)."""
+    format: str | None = None
+    """Loader format; None = by extension."""
+    generator: GeneratorSpec | None = None
+    """Used when ``path`` is None."""
+    cell_size_m: float | None = None
+    """Horizontal spacing in metres; None = the format's own (1 m for RAW)."""
+    height_scale: float = 1.0
+    """Multiplies heights (for RAW the thesis's scaleY: byte 255 → 255·scaleY m)."""
+    elevation_range_m: tuple | None = None
+    """(lo, hi): map the integer range of a RAW/image linearly to lo..hi metres."""
+    raw_width: int | None = None
+    """Width of a non-square RAW."""
+    byte_order: str = "little"
+    flip_ns: bool = False
+    """Swap north and south while loading (Terragen's RAW orientation)."""
+    nodata: str = "fill"
+    subdivision_viewport: int = 1
+    subdivision_render: int = 2
+    decimate: int = 1
+    """Keep every n-th sample (1 = all)."""
+
+
+@dataclass
+class CameraSpec:
+    x_m: float = 0.0
+    """Position east of the map centre, metres."""
+    y_m: float = 0.0
+    """Position north of the map centre, metres."""
+    height_above_terrain_m: float = 30.0
+    heading_deg: float = 0.0
+    """Direction of view, compass degrees (0 north, 90 east)."""
+    pitch_deg: float = -20.0
+    """0 = horizontal, negative looks down, −90 straight down."""
+    fov_deg: float = 60.0
+    """Horizontal field of view, degrees (0 < fov < 180)."""
+
+
+@dataclass
+class SunSpec:
+    azimuth_deg: float = 135.0
+    """Compass direction *towards* the sun (where light comes from)."""
+    elevation_deg: float = 35.0
+    """Above the horizon, degrees (−90..90)."""
+    strength: float = 4.0
+    """Irradiance in W/m² (Cycles sun strength)."""
+    angle_deg: float = 0.53
+    """Angular diameter (soft shadows), degrees."""
+    colour: tuple = (1.0, 0.98, 0.95)
+    """sRGB in [0, 1]."""
+
+
+@dataclass
+class AmbientSpec:
+    colour: tuple = (0.55, 0.65, 0.8)
+    """sRGB in [0, 1]."""
+    strength: float = 0.35
+    """Ambient radiance multiplier; a layer's Ka scales it (spec §4.1)."""
+
+
+@dataclass
+class ImageSpec:
+    width: int = 640
+    height: int = 480
+    samples: int = 32
+    seed: int = 0
+    denoise: bool = True
+    adaptive_threshold: float = 0.0
+    """Cycles adaptive-sampling noise threshold; 0 = adaptive sampling off."""
+
+
+@dataclass
+class SkySpec:
+    kind: str = "colour"
+    """"colour" (the ambient colour as a plain background) or "physical"."""
+
+
+@dataclass
+class HazeSpec:
+    enabled: bool = False
+    density: float = 0.0005
+    """Extinction per metre."""
+    colour: tuple = (0.75, 0.8, 0.9)
+
+
+@dataclass
+class WaterSpec:
+    enabled: bool = False
+    level: float = 0.0
+    level_unit: str = "metres"
+
+
+@dataclass
+class EffectsSpec:
+    """Effects beyond the thesis (issue: effects on demand). All off by default."""
+
+    sky: SkySpec = field(default_factory=SkySpec)
+    haze: HazeSpec = field(default_factory=HazeSpec)
+    water: WaterSpec = field(default_factory=WaterSpec)
+
+
+def default_root_layer() -> Layer:
+    return Layer(name="Base")
+
+
+@dataclass
+class Scene:
+    name: str = "Untitled"
+    notes: str = ""
+    """What the thesis gave for this scene and what we chose."""
+    terrain: TerrainSpec = field(default_factory=lambda: TerrainSpec(generator=GeneratorSpec()))
+    root: Layer = field(default_factory=default_root_layer)
+    camera: CameraSpec = field(default_factory=CameraSpec)
+    sun: SunSpec = field(default_factory=SunSpec)
+    ambient: AmbientSpec = field(default_factory=AmbientSpec)
+    image: ImageSpec = field(default_factory=ImageSpec)
+    effects: EffectsSpec = field(default_factory=EffectsSpec)
+    source_dir: str | None = None
+    """Folder the scene was loaded from (for relative paths); not saved."""
+
+
+# --------------------------------------------------------------------------
+# Validation
+# --------------------------------------------------------------------------
+
+class _Checker:
+    def __init__(self, source=None):
+        self.source = source
+
+    def fail(self, path, value, reason):
+        raise SceneValidationError(path, value, reason, self.source)
+
+    def finite(self, path, value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(path, value, "must be a number")
+        if not math.isfinite(value):
+            self.fail(path, value, "must be finite")
+        return float(value)
+
+    def between(self, path, value, lo, hi):
+        v = self.finite(path, value)
+        if not lo <= v <= hi:
+            self.fail(path, value, f"is outside {lo:g}..{hi:g}")
+
+    def positive(self, path, value):
+        if self.finite(path, value) <= 0:
+            self.fail(path, value, "must be > 0")
+
+    def non_negative(self, path, value):
+        if self.finite(path, value) < 0:
+            self.fail(path, value, "must be ≥ 0")
+
+    def integer(self, path, value, lo, hi):
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(path, value, "must be an integer")
+        if not lo <= value <= hi:
+            self.fail(path, value, f"is outside {lo}..{hi}")
+
+    def boolean(self, path, value):
+        if not isinstance(value, bool):
+            self.fail(path, value, "must be true or false")
+
+    def choice(self, path, value, allowed):
+        if value not in allowed:
+            self.fail(path, value, "must be one of " + ", ".join(repr(a) for a in allowed))
+
+    def colour(self, path, value):
+        if not isinstance(value, (tuple, list)) or len(value) != 3:
+            self.fail(path, value, "must be an (r, g, b) triple")
+        for k, c in enumerate(value):
+            self.between(f"{path}[{k}]", c, 0.0, 1.0)
+
+    def noise(self, path, n: NoiseParams):
+        self.positive(f"{path}.frequency", n.frequency)
+        self.non_negative(f"{path}.amplitude", n.amplitude)
+        self.integer(f"{path}.octaves", n.octaves, 0, 64)
+        p = self.finite(f"{path}.persistence", n.persistence)
+        if not 0.0 < p <= 1.0:
+            self.fail(f"{path}.persistence", n.persistence, "is outside (0, 1]")
+
+
+def validate_layer(layer: Layer, path: str, check: _Checker, is_root: bool):
+    if not isinstance(layer.name, str) or not layer.name.strip():
+        check.fail(f"{path}.name", layer.name, "must be a non-empty string")
+    check.boolean(f"{path}.enabled", layer.enabled)
+    if not isinstance(layer.colours, (list, tuple)) or len(layer.colours) != 4:
+        check.fail(f"{path}.colours", layer.colours, "must hold exactly four colours")
+    for k, c in enumerate(layer.colours):
+        check.colour(f"{path}.colours[{k}]", c)
+    check.noise(f"{path}.colour_noise", layer.colour_noise)
+    b = layer.bump
+    check.boolean(f"{path}.bump.enabled", b.enabled)
+    check.noise(f"{path}.bump.noise", b.noise)
+    check.non_negative(f"{path}.bump.size_m", b.size_m)
+    check.non_negative(f"{path}.bump.bumpiness", b.bumpiness)
+    check.positive(f"{path}.bump.mimic", b.mimic)
+    check.non_negative(f"{path}.ka", layer.ka)
+    check.non_negative(f"{path}.kd", layer.kd)
+    check.integer(f"{path}.noise_seed", layer.noise_seed, 0, 2**31 - 1)
+    c = layer.conditions
+    cp = f"{path}.conditions"
+    check.choice(f"{cp}.height_unit", c.height_unit, HEIGHT_UNITS)
+    for name in ("use_min_height", "use_max_height", "use_min_slope", "use_max_slope",
+                 "use_crossover_noise"):
+        check.boolean(f"{cp}.{name}", getattr(c, name))
+    if is_root and c.any_limit():
+        check.fail(f"{cp}", "limits on", "the base layer covers everywhere: switch its limits off")
+    check.finite(f"{cp}.min_height", c.min_height)
+    check.finite(f"{cp}.max_height", c.max_height)
+    check.non_negative(f"{cp}.crossover_height", c.crossover_height)
+    check.between(f"{cp}.min_slope", c.min_slope, 0.0, 90.0)
+    check.between(f"{cp}.max_slope", c.max_slope, 0.0, 90.0)
+    check.between(f"{cp}.crossover_slope", c.crossover_slope, 0.0, 90.0)
+    if c.use_min_height and c.use_max_height and c.min_height > c.max_height:
+        check.fail(f"{cp}.min_height", c.min_height,
+                   f"is above max_height {c.max_height!r}: swap them or switch one off")
+    if c.use_min_slope and c.use_max_slope and c.min_slope > c.max_slope:
+        check.fail(f"{cp}.min_slope", c.min_slope,
+                   f"is above max_slope {c.max_slope!r}: swap them or switch one off")
+    check.noise(f"{cp}.crossover_noise", c.crossover_noise)
+
+
+def validate_scene(scene: Scene, source: str | None = None) -> Scene:
+    """Check every field; raise :class:`SceneValidationError` naming the first bad one.
+
+    Layers are addressed by pre-order index: ``layers[0]`` is the base.
+    Returns the scene unchanged when valid.
+    """
+    check = _Checker(source)
+    if not isinstance(scene.name, str):
+        check.fail("name", scene.name, "must be a string")
+    t = scene.terrain
+    if t.path is None and t.generator is None:
+        check.fail("terrain", None, "needs either a path or a generator")
+    if t.path is not None and (not isinstance(t.path, str) or not t.path):
+        check.fail("terrain.path", t.path, "must be a non-empty string")
+    if t.cell_size_m is not None:
+        check.positive("terrain.cell_size_m", t.cell_size_m)
+    check.positive("terrain.height_scale", t.height_scale)
+    if t.elevation_range_m is not None:
+        r = t.elevation_range_m
+        if not isinstance(r, (list, tuple)) or len(r) != 2:
+            check.fail("terrain.elevation_range_m", r, "must be [lo, hi]")
+        check.finite("terrain.elevation_range_m[0]", r[0])
+        check.finite("terrain.elevation_range_m[1]", r[1])
+        if r[1] < r[0]:
+            check.fail("terrain.elevation_range_m", r, "has hi below lo")
+    if t.raw_width is not None:
+        check.integer("terrain.raw_width", t.raw_width, 2, 1 << 20)
+    check.choice("terrain.byte_order", t.byte_order, ("little", "big"))
+    check.boolean("terrain.flip_ns", t.flip_ns)
+    check.choice("terrain.nodata", t.nodata, NODATA_POLICIES)
+    check.integer("terrain.subdivision_viewport", t.subdivision_viewport, 0, 6)
+    check.integer("terrain.subdivision_render", t.subdivision_render, 0, 6)
+    check.integer("terrain.decimate", t.decimate, 1, 1024)
+    if t.generator is not None:
+        g = t.generator
+        check.choice("terrain.generator.kind", g.kind, GENERATOR_KINDS)
+        check.integer("terrain.generator.width", g.width, 2, 16385)
+        check.integer("terrain.generator.height", g.height, 2, 16385)
+        check.integer("terrain.generator.seed", g.seed, 0, 2**31 - 1)
+        check.non_negative("terrain.generator.relief_m", g.relief_m)
+        if not isinstance(g.params, dict):
+            check.fail("terrain.generator.params", g.params, "must be a table")
+    for entry in iter_preorder(scene.root):
+        validate_layer(entry.layer, f"layers[{entry.index}]", check, entry.index == 0)
+    cam = scene.camera
+    check.finite("camera.x_m", cam.x_m)
+    check.finite("camera.y_m", cam.y_m)
+    check.finite("camera.height_above_terrain_m", cam.height_above_terrain_m)
+    check.finite("camera.heading_deg", cam.heading_deg)
+    check.between("camera.pitch_deg", cam.pitch_deg, -90.0, 90.0)
+    fov = check.finite("camera.fov_deg", cam.fov_deg)
+    if not 0.0 < fov < 180.0:
+        check.fail("camera.fov_deg", cam.fov_deg, "is outside (0, 180)")
+    s = scene.sun
+    check.finite("sun.azimuth_deg", s.azimuth_deg)
+    check.between("sun.elevation_deg", s.elevation_deg, -90.0, 90.0)
+    check.non_negative("sun.strength", s.strength)
+    check.between("sun.angle_deg", s.angle_deg, 0.0, 180.0)
+    check.colour("sun.colour", s.colour)
+    check.colour("ambient.colour", scene.ambient.colour)
+    check.non_negative("ambient.strength", scene.ambient.strength)
+    im = scene.image
+    check.integer("image.width", im.width, 1, 65536)
+    check.integer("image.height", im.height, 1, 65536)
+    check.integer("image.samples", im.samples, 1, 1 << 20)
+    check.integer("image.seed", im.seed, 0, 2**31 - 1)
+    check.boolean("image.denoise", im.denoise)
+    check.non_negative("image.adaptive_threshold", im.adaptive_threshold)
+    e = scene.effects
+    check.choice("effects.sky.kind", e.sky.kind, ("colour", "physical"))
+    check.boolean("effects.haze.enabled", e.haze.enabled)
+    check.non_negative("effects.haze.density", e.haze.density)
+    check.colour("effects.haze.colour", e.haze.colour)
+    check.boolean("effects.water.enabled", e.water.enabled)
+    check.finite("effects.water.level", e.water.level)
+    check.choice("effects.water.level_unit", e.water.level_unit, HEIGHT_UNITS)
+    return scene
