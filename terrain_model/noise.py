@@ -94,17 +94,121 @@ def _fade(t):
     return (t * t) * (t * (t * (_F32(6.0) * t - _F32(15.0)) + _F32(10.0)))
 
 
-def _grad(h, x, y, z):
-    h4 = h & _U32(15)
-    u = np.where(h4 < 8, x, y)
-    v = np.where(h4 < 4, y, np.where((h4 == 12) | (h4 == 14), x, z))
-    u = np.where((h4 & _U32(1)) != 0, -u, u)
-    v = np.where((h4 & _U32(2)) != 0, -v, v)
-    return u + v
-
-
 def _lerp(a, b, t):
     return a + t * (b - a)
+
+
+# grad(h, x, y, z) of the 12-edge set as a table: G[h & 15] · (x, y, z). Each row
+# has two entries ±1 and one 0, so the dot product is bit-identical to the
+# branchy "±u ± v" form (adding 0·z is exact).
+_GRADIENTS = np.zeros((16, 3), np.float32)
+for _h in range(16):
+    _u = 0 if _h < 8 else 1
+    _v = 1 if _h < 4 else (0 if _h in (12, 14) else 2)
+    _GRADIENTS[_h, _u] += -1.0 if _h & 1 else 1.0
+    _GRADIENTS[_h, _v] += -1.0 if _h & 2 else 1.0
+_GX, _GY, _GZ = (np.ascontiguousarray(_GRADIENTS[:, k]) for k in range(3))
+_INIT3 = _U32(0xDEADBEEF + (3 << 2) + 13)
+_CHUNK = 32768
+
+
+def _rot_sub(dst, src, k, t1, t2):
+    """dst -= rotl(src, k), in place."""
+    np.left_shift(src, _U32(k), out=t1)
+    np.right_shift(src, _U32(32 - k), out=t2)
+    np.bitwise_or(t1, t2, out=t1)
+    np.subtract(dst, t1, out=dst)
+
+
+def _final_inplace(a, b, c, t1, t2):
+    np.bitwise_xor(c, b, out=c)
+    _rot_sub(c, b, 14, t1, t2)
+    np.bitwise_xor(a, c, out=a)
+    _rot_sub(a, c, 11, t1, t2)
+    np.bitwise_xor(b, a, out=b)
+    _rot_sub(b, a, 25, t1, t2)
+    np.bitwise_xor(c, b, out=c)
+    _rot_sub(c, b, 16, t1, t2)
+    np.bitwise_xor(a, c, out=a)
+    _rot_sub(a, c, 4, t1, t2)
+    np.bitwise_xor(b, a, out=b)
+    _rot_sub(b, a, 14, t1, t2)
+    np.bitwise_xor(c, b, out=c)
+    _rot_sub(c, b, 24, t1, t2)
+    return c
+
+
+def _perlin3_chunk(x, y, z):
+    """Raw Perlin of 1-D float32 arrays (cache-sized chunk)."""
+    n = x.shape[0]
+    fx0, fy0, fz0 = np.floor(x), np.floor(y), np.floor(z)
+    with np.errstate(over="ignore"):
+        keys = [fl.astype(np.int32).view(_U32) for fl in (fx0, fy0, fz0)]
+        start = [(k + _INIT3, k + _U32(_INIT3 + 1)) for k in keys]
+    fx, fy, fz = x - fx0, y - fy0, z - fz0
+    u, v, w = _fade(fx), _fade(fy), _fade(fz)
+    one = _F32(1.0)
+    offs = ((fx, fx - one), (fy, fy - one), (fz, fz - one))
+    a, b, c, t1, t2 = (np.empty(n, _U32) for _ in range(5))
+    corner = {}
+    with np.errstate(over="ignore"):
+        for k in (0, 1):
+            for j in (0, 1):
+                for i in (0, 1):
+                    np.copyto(a, start[0][i])
+                    np.copyto(b, start[1][j])
+                    np.copyto(c, start[2][k])
+                    h = _final_inplace(a, b, c, t1, t2)
+                    np.bitwise_and(h, _U32(15), out=h)
+                    hi = h.astype(np.intp)
+                    corner[i, j, k] = (_GX[hi] * offs[0][i] + _GY[hi] * offs[1][j]
+                                       + _GZ[hi] * offs[2][k])
+    # x first (4 lerps), then y (2), then z (1), as the SIMD CPU kernel does.
+    x00 = _lerp(corner[0, 0, 0], corner[1, 0, 0], u)
+    x10 = _lerp(corner[0, 1, 0], corner[1, 1, 0], u)
+    x01 = _lerp(corner[0, 0, 1], corner[1, 0, 1], u)
+    x11 = _lerp(corner[0, 1, 1], corner[1, 1, 1], u)
+    return _lerp(_lerp(x00, x10, v), _lerp(x01, x11, v), w)
+
+
+_POOL = None
+
+
+def _pool():
+    global _POOL
+    if _POOL is None:
+        import concurrent.futures
+        import os
+
+        _POOL = concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(os.cpu_count() or 1, 8)),
+                                                      thread_name_prefix="rtc-noise")
+    return _POOL
+
+
+def perlin3(x, y, z) -> np.ndarray:
+    """Raw 3-D Perlin value (no scale, no wrap), float32, magnitude ≲ 1.
+
+    Evaluated in cache-sized chunks, on a thread pool for large inputs (numpy
+    releases the GIL), bit-identical to the straightforward formulation.
+    """
+    x, y, z = np.broadcast_arrays(np.asarray(x, dtype=_F32), np.asarray(y, dtype=_F32),
+                                  np.asarray(z, dtype=_F32))
+    shape = x.shape
+    xf, yf, zf = (np.ascontiguousarray(v).reshape(-1) for v in (x, y, z))
+    count = xf.shape[0]
+    out = np.empty(count, _F32)
+
+    def work(lo):
+        hi = min(lo + _CHUNK, count)
+        out[lo:hi] = _perlin3_chunk(xf[lo:hi], yf[lo:hi], zf[lo:hi])
+
+    starts = range(0, count, _CHUNK)
+    if count > 2 * _CHUNK:
+        list(_pool().map(work, starts))
+    else:
+        for lo in starts:
+            work(lo)
+    return out.reshape(shape)
 
 
 def wrap_coordinate(p) -> np.ndarray:
@@ -114,37 +218,6 @@ def wrap_coordinate(p) -> np.ndarray:
     return (np.fmod(p, _F32(100000.0)) + corr).astype(_F32)
 
 
-def perlin3(x, y, z) -> np.ndarray:
-    """Raw 3-D Perlin value (no scale, no wrap), float32, magnitude ≲ 1."""
-    x = np.asarray(x, dtype=_F32)
-    y = np.asarray(y, dtype=_F32)
-    z = np.asarray(z, dtype=_F32)
-    fx0 = np.floor(x)
-    fy0 = np.floor(y)
-    fz0 = np.floor(z)
-    X = fx0.astype(np.int64)
-    Y = fy0.astype(np.int64)
-    Z = fz0.astype(np.int64)
-    fx = (x - fx0).astype(_F32)
-    fy = (y - fy0).astype(_F32)
-    fz = (z - fz0).astype(_F32)
-    u, v, w = _fade(fx), _fade(fy), _fade(fz)
-    one = _F32(1.0)
-
-    def corner(i, j, k):
-        return _grad(hash3_u32(X + i, Y + j, Z + k),
-                     fx - one if i else fx, fy - one if j else fy, fz - one if k else fz)
-
-    # x first (4 lerps), then y (2), then z (1), as the SIMD CPU kernel does.
-    x00 = _lerp(corner(0, 0, 0), corner(1, 0, 0), u)
-    x10 = _lerp(corner(0, 1, 0), corner(1, 1, 0), u)
-    x01 = _lerp(corner(0, 0, 1), corner(1, 0, 1), u)
-    x11 = _lerp(corner(0, 1, 1), corner(1, 1, 1), u)
-    y0 = _lerp(x00, x10, v)
-    y1 = _lerp(x01, x11, v)
-    return _lerp(y0, y1, w).astype(_F32)
-
-
 def snoise3(points) -> np.ndarray:
     """Signed Cycles noise at ``points`` (..., 3) → (...) float32 in ≈[-1, 1].
 
@@ -152,9 +225,11 @@ def snoise3(points) -> np.ndarray:
     """
     p = np.asarray(points, dtype=_F32)
     finite = np.all(np.isfinite(p), axis=-1)
-    p = np.where(finite[..., None], p, _F32(0.0))
-    q = wrap_coordinate(p)
-    r = SNOISE3_SCALE * perlin3(q[..., 0], q[..., 1], q[..., 2])
+    if not finite.all():
+        p = np.where(finite[..., None], p, _F32(0.0))
+    if np.any(np.abs(p) >= _F32(100000.0)):
+        p = wrap_coordinate(p)
+    r = SNOISE3_SCALE * perlin3(p[..., 0], p[..., 1], p[..., 2])
     return np.where(finite, r, _F32(0.0)).astype(_F32)
 
 

@@ -7,7 +7,8 @@ import numpy as np
 
 from .colour import linear_to_srgb
 from .plan import ScenePlan
-from .reference import LightingSetup, evaluate, layer_mask, slope_degrees, effective_masks
+from .reference import (LightingSetup, effective_masks, evaluate, mask_term, slope_degrees,
+                        turbulence)
 
 PREVIEW_RED = np.array([230, 30, 30], np.float32)
 PREVIEW_ORANGE = np.array([255, 150, 20], np.float32)
@@ -22,24 +23,67 @@ def hillshade(normals: np.ndarray, sun_direction) -> np.ndarray:
     return (0.25 + 0.75 * shade).astype(np.float32)
 
 
+def _turbulence_key(tp) -> tuple:
+    return (tp.frequencies.tobytes(), tp.amplitudes.tobytes(), tp.offset.tobytes())
+
+
+class CoverageCache:
+    """Terrain quantities and crossover-noise values kept between preview updates.
+
+    A condition change (a limit, a crossover width) only re-runs the smoothsteps;
+    the crossover turbulence, which depends on the noise parameters alone, is
+    evaluated once per parameter set. ``points``/``normals``: float32 (..., 3).
+    """
+
+    def __init__(self, points, normals, max_entries: int = 16):
+        self.points = np.asarray(points, np.float32)
+        self.normals = np.asarray(normals, np.float32)
+        self.heights = self.points[..., 2]
+        self.slopes = slope_degrees(self.normals)
+        self._noise: dict = {}
+        self.max_entries = max_entries
+
+    def crossover_noise(self, tp):
+        if tp is None:
+            return None
+        key = _turbulence_key(tp)
+        value = self._noise.get(key)
+        if value is None:
+            if len(self._noise) >= self.max_entries:
+                self._noise.pop(next(iter(self._noise)))
+            value = turbulence(self.points, tp)
+            self._noise[key] = value
+        return value
+
+    def layer_mask(self, lp) -> np.ndarray:
+        if not lp.mask_terms:
+            return np.ones(self.heights.shape, np.float32)
+        rn = self.crossover_noise(lp.crossover)
+        m = None
+        for term in lp.mask_terms:
+            x = self.heights if term.quantity == "height" else self.slopes
+            f = mask_term(term, x, rn)
+            m = f if m is None else (m * f).astype(np.float32)
+        return m
+
+    def effective_mask(self, plan: ScenePlan, layer_index: int) -> np.ndarray:
+        """Own mask × every ancestor's, float32 (...)."""
+        eff = np.ones(self.heights.shape, np.float32)
+        i = layer_index
+        while i >= 0:
+            lp = plan.layers[i]
+            if lp.mask_terms:
+                eff = (eff * self.layer_mask(lp)).astype(np.float32)
+            i = lp.parent
+        return eff
+
+
 def effective_mask_of(plan: ScenePlan, layer_index: int, points, normals) -> np.ndarray:
     """The effective mask (own × ancestors) of one plan layer, float32 (rows, cols).
 
     Only that layer's ancestors are evaluated (what a live preview needs).
     """
-    p = np.asarray(points, np.float32)
-    heights = p[..., 2]
-    slopes = slope_degrees(normals)
-    chain = []
-    i = layer_index
-    while i >= 0:
-        chain.append(plan.layers[i])
-        i = plan.layers[i].parent
-    eff = np.ones(heights.shape, np.float32)
-    for lp in chain:
-        if lp.mask_terms:
-            eff = (eff * layer_mask(lp, p, heights, slopes)).astype(np.float32)
-    return eff
+    return CoverageCache(points, normals).effective_mask(plan, layer_index)
 
 
 def coverage_overlay(shade: np.ndarray, eff: np.ndarray, opacity: float = 0.65) -> np.ndarray:
@@ -65,10 +109,10 @@ def reference_render(plan: ScenePlan, points, normals, light: LightingSetup,
 
     Local illumination only (no cast shadows), like the thesis's RSL shaders.
     """
-    result = evaluate(plan, points, normals, light)
+    result = evaluate(plan, points, normals, light, only_visible=True)
     rgb = linear_to_srgb(np.maximum(result.lit, shadow_floor))
     return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
 
 
-__all__ = ["hillshade", "effective_mask_of", "coverage_overlay", "coverage_preview",
+__all__ = ["hillshade", "CoverageCache", "effective_mask_of", "coverage_overlay", "coverage_preview",
            "reference_render", "effective_masks"]

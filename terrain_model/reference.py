@@ -92,9 +92,10 @@ def layer_mask(lp: LayerPlan, points, heights, slopes) -> np.ndarray:
 def bump_normal(lp: LayerPlan, points, normals, step_m: float = 0.01) -> np.ndarray:
     """Bumped unit normal Nf = normalize(N − d·∇_s T) (spec §4.2), float32 (..., 3).
 
-    ∇_s is the gradient along the surface, by central differences of step
-    ``step_m`` metres in a tangent frame of N (what Cycles' Bump node computes
-    in the small-offset limit). Returns ``normals`` unchanged without bump.
+    ∇_s is the gradient along the surface by forward differences of ``step_m``
+    metres in a tangent frame of N — three turbulence evaluations a point, as
+    Cycles' Bump node does (small-offset limit). Returns ``normals`` unchanged
+    without bump.
     """
     n = np.asarray(normals, dtype=_F32)
     if lp.bump is None:
@@ -111,8 +112,9 @@ def bump_normal(lp: LayerPlan, points, normals, step_m: float = 0.01) -> np.ndar
     def tb(q):
         return turbulence(q.astype(_F32), t).astype(np.float64)
 
-    du = (tb(p + h * tu) - tb(p - h * tu)) / (2 * h)
-    dv = (tb(p + h * tv) - tb(p - h * tv)) / (2 * h)
+    centre = tb(p)
+    du = (tb(p + h * tu) - centre) / h
+    dv = (tb(p + h * tv) - centre) / h
     grad = du[..., None] * tu + dv[..., None] * tv
     out = n64 - float(lp.bump.distance_m) * grad
     out /= np.maximum(np.linalg.norm(out, axis=-1, keepdims=True), 1e-30)
@@ -163,14 +165,25 @@ def lit_layer_colour(lp: LayerPlan, colour, normal, light: LightingSetup) -> np.
     return (colour * (lp.ka * light.ambient.astype(_F32) + lp.kd * sun)).astype(_F32)
 
 
+def visible_weights(plan: ScenePlan, eff: np.ndarray) -> np.ndarray:
+    """How much of each layer reaches the result: M_eff[L] · Π_{K after L} (1 − M_eff[K])."""
+    w = np.empty_like(eff)
+    rest = np.ones(eff.shape[1:], _F32)
+    for lp in reversed(plan.layers):
+        w[lp.index] = eff[lp.index] * rest
+        rest = rest * (_F32(1.0) - eff[lp.index])
+    return w
+
+
 def evaluate(plan: ScenePlan, points, normals, light: LightingSetup | None = None,
-             layers=None) -> ReferenceResult:
+             only_visible: bool = False) -> ReferenceResult:
     """Evaluate the whole layer tree at ``points``/``normals`` (..., 3).
 
     Height for the masks is ``points[..., 2]`` (object z = metres above the
     lowest sample); slope comes from the (unbumped) ``normals``.
-    ``layers`` optionally restricts the colour evaluation to some pre-order
-    indices (masks are always computed for all, as children need parents').
+    With ``only_visible`` a layer's colour and bump are computed only where
+    it reaches the result (as Cycles skips closures of zero weight); elsewhere
+    its per-layer colour is left 0. Resolved results are unchanged.
     """
     p = np.asarray(points, dtype=_F32)
     n = np.asarray(normals, dtype=_F32)
@@ -179,25 +192,28 @@ def evaluate(plan: ScenePlan, points, normals, light: LightingSetup | None = Non
     slopes = slope_degrees(n)
     count = len(plan.layers)
     masks = np.ones((count,) + shape, _F32)
-    colours = np.zeros((count,) + shape + (3,), _F32)
     for lp in plan.layers:
         masks[lp.index] = layer_mask(lp, p, heights, slopes)
-        if layers is None or lp.index in layers:
-            colours[lp.index] = layer_colour(lp, p)
     eff = effective_masks(plan, masks)
+    where = None
+    if only_visible:
+        where = visible_weights(plan, eff) > 0
+    colours = np.zeros((count,) + shape + (3,), _F32)
+    bumped = np.zeros((count,) + shape + (3,), _F32) if light is not None else None
+    lit_layers = np.zeros((count,) + shape + (3,), _F32) if light is not None else None
+    for lp in plan.layers:
+        sel = Ellipsis if where is None else where[lp.index]
+        pts = p[sel]
+        colours[lp.index][sel] = layer_colour(lp, pts)
+        if light is not None:
+            bumped[lp.index][sel] = bump_normal(lp, pts, n[sel])
+            lit_layers[lp.index][sel] = lit_layer_colour(lp, colours[lp.index][sel],
+                                                         bumped[lp.index][sel], light)
     unlit = colours[0].copy()
+    lit = None if light is None else lit_layers[0].copy()
     for lp in plan.layers[1:]:
         unlit = mix(unlit, colours[lp.index], eff[lp.index])
-    lit = None
-    bumped = None
-    if light is not None:
-        bumped = np.zeros((count,) + shape + (3,), _F32)
-        lit_layers = []
-        for lp in plan.layers:
-            bumped[lp.index] = bump_normal(lp, p, n)
-            lit_layers.append(lit_layer_colour(lp, colours[lp.index], bumped[lp.index], light))
-        lit = lit_layers[0]
-        for lp in plan.layers[1:]:
+        if light is not None:
             lit = mix(lit, lit_layers[lp.index], eff[lp.index])
     return ReferenceResult(colours, masks, eff, unlit, lit, bumped)
 

@@ -198,3 +198,20 @@ def test_coverage_preview_colours_full_and_band():
     assert np.all(row[21:, 0] > row[21:, 1] + 60)           # full: red
     band = row[11:20]
     assert np.all(band[:, 1] > row[25, 1] + 20)             # band: orange (more green than red)
+
+
+def test_only_visible_evaluation_gives_the_same_resolved_colours():
+    base = L.Layer(name="base", colours=[(0.2, 0.1, 0), (0.3, 0.3, 0.1), (0.1, 0.2, 0.1), (0.4, 0.3, 0.2)])
+    base.children = [L.Layer(name="hi", colours=[(1, 1, 1), (0.9, 0.9, 0.9), (1, 1, 1), (0.8, 0.8, 0.8)],
+                             conditions=L.Conditions(use_min_height=True, min_height=0, crossover_height=50))]
+    plan = P.plan_scene(base, 200.0, 1e3)
+    pts = PTS[:2000].copy()
+    pts[:, 2] = np.abs(pts[:, 2])
+    light = reference.LightingSetup(np.array([0.3, 0.2, 0.93], np.float32),
+                                    np.array([4, 4, 4], np.float32), np.array([0.2, 0.2, 0.3], np.float32))
+    full = reference.evaluate(plan, pts, UP[:2000], light)
+    lazy = reference.evaluate(plan, pts, UP[:2000], light, only_visible=True)
+    np.testing.assert_allclose(lazy.unlit, full.unlit, atol=1e-6)
+    np.testing.assert_allclose(lazy.lit, full.lit, atol=1e-6)
+    hidden = reference.visible_weights(plan, full.effective)[0] == 0
+    assert hidden.any() and np.all(lazy.colours[0][hidden] == 0)

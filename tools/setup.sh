@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Set-up for a fresh machine: creates (or reuses) a Python 3.11 virtual
+# environment with the pinned packages of requirements.txt and links it as
+# ./.venv. The environment lives in a cache folder keyed by the requirements'
+# hash, so CI and later clones reuse it. Override its path with RTC_VENV.
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+req="$root/requirements.txt"
+key=$(sha256sum "$req" | cut -c1-12)
+venv="${RTC_VENV:-${XDG_CACHE_HOME:-$HOME/.cache}/rtc-terrain/venv-py311-$key}"
+
+python=""
+for candidate in python3.11 python3; do
+  if command -v "$candidate" >/dev/null 2>&1 &&
+     "$candidate" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
+    python=$candidate; break
+  fi
+done
+if [ -z "$python" ]; then
+  echo "setup: error: Python 3.11 is needed (bpy 5.0.1 wheels exist for 3.11 only)" >&2
+  exit 1
+fi
+
+if [ ! -f "$venv/.rtc-complete" ]; then
+  echo "setup: creating $venv (bpy is about 1 GB; this takes a few minutes once)" >&2
+  rm -rf "$venv"
+  mkdir -p "$(dirname "$venv")"
+  "$python" -m venv "$venv"
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req"
+  touch "$venv/.rtc-complete"
+fi
+ln -sfn "$venv" "$root/.venv"
