@@ -27,7 +27,7 @@ def srgb8_to_unit(rgb8) -> tuple:
 def smoothstep(e0, e1, x) -> np.ndarray:
     """float32 smoothstep as Cycles' Map Range computes it, with a hard step for e1 ≤ e0.
 
-    0 for x < e0, 1 for x ≥ e1, (3 − 2t)·t² between with t = (x − e0)/(e1 − e0).
+    0 for x < e0, 1 for x ≥ e1, (3 − 2t)·(t·t) between (Cycles' order) with t = (x − e0)/(e1 − e0).
     Where e1 ≤ e0 (zero-width band) the result is the hard step x ≥ e0 — never NaN.
     """
     e0 = np.asarray(e0, dtype=_F32)
@@ -37,7 +37,7 @@ def smoothstep(e0, e1, x) -> np.ndarray:
     degenerate = width <= 0
     safe = np.where(degenerate, _F32(1.0), width).astype(_F32)
     t = ((x - e0) / safe).astype(_F32)
-    s = ((_F32(3.0) - _F32(2.0) * t) * t * t).astype(_F32)
+    s = ((_F32(3.0) - _F32(2.0) * t) * (t * t)).astype(_F32)
     s = np.where(x < e0, _F32(0.0), np.where(x >= e1, _F32(1.0), s))
     hard = (x >= e0).astype(_F32)
     return np.where(degenerate, hard, s).astype(_F32)

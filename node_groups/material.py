@@ -1,0 +1,414 @@
+"""The terrain material: a ``ScenePlan`` compiled into Cycles shader nodes.
+
+Layout of the material node tree (every RTC node is named ``"RTC …"`` and
+tagged ``rtc_generated``; layer i is the i-th layer in pre-order):
+
+* ``RTC Terrain Inputs`` — one "RTC Terrain Inputs" group node: Position,
+  Height, Slope, Normal in object space;
+* per layer i, the colour Ct: ``RTC L<i> Colour`` (an RGB node) when
+  ``lp.constant_colour``, else ``RTC L<i> Four Colour`` fed by up to three
+  ``RTC L<i> Colour T<k>`` Turbulence group nodes (a ``None`` turbulence leaves
+  its T socket at 0 and has no node);
+* per layer, the closure:
+  - ``shading="lit"``: ``RTC L<i> Diffuse`` (Diffuse BSDF, roughness 0) with
+    colour Kd·Ct (``RTC L<i> Kd``, Vector Math Scale) and, only with bump,
+    normal from ``RTC L<i> Bump`` (the "RTC Bump" group, Height from
+    ``RTC L<i> Bump T``, Size = ``BumpPlan.distance_m``); plus, where
+    Ka·ambient_rgb ≠ 0, an ``RTC L<i> Ambient Emission`` of Ct·(Ka·ambient_rgb)
+    (``RTC L<i> Ambient``, Vector Math Multiply) added with ``RTC L<i> Lit``
+    (Add Shader). This emission *is* the RSL ambient term ``Ka·ambient()``: the
+    world must then light the terrain for the camera only (no diffuse world
+    light), which the scene set-up arranges;
+  - ``shading="unlit"``: ``RTC L<i> Unlit``, an Emission of Ct with strength 1,
+    so the Combined pass shows the tree-resolved unlit colour (tests);
+* per non-root layer with limits, the mask M_L: ``RTC L<i> Resolve`` (an "RTC
+  Resolve …" group), its crossover noise from ``RTC L<i> Cross T``; the
+  effective mask ``RTC L<i> Eff`` = M_L × M_eff(parent) (Math Multiply; not
+  built when the parent is the root or either factor is the constant 1);
+* composition in pre-order: result = root closure, then for each later layer
+  ``RTC L<i> Mix`` = Mix Shader(Fac = M_eff, A = result, B = closure) — Cycles
+  then skips a layer's whole branch where its weight is 0 (design-notes §1);
+* ``RTC Output`` (Material Output, active).
+
+With ``aov_outputs=True`` Shader AOV Output nodes (``RTC AOV <name>``) write
+``rtc_pos`` (colour: object position), ``rtc_nrm`` (colour: object unit
+normal), ``rtc_height``, ``rtc_slope``, per layer ``rtc_colour_<i>`` (colour
+Ct), ``rtc_mask_<i>``, ``rtc_eff_<i>``, per turbulence ``rtc_t_<i>_<slot>``
+(slot numbers of ``terrain_model.plan``: 0–2 colour, 3 bump, 4 crossover) and,
+lit with bump, ``rtc_bump_<i>`` (colour: the Bump output turned into object
+space and normalised). :func:`declare_aovs` declares them on a view layer.
+Cycles evaluates AOV dependencies regardless of closure weights.
+
+Rebuilds are idempotent: the same Material and the same groups are refilled
+in place (never ``.001`` copies); RTC nodes are replaced, the user's untagged
+nodes stay, and links between them and RTC nodes are restored where the
+sockets still exist (what could not be restored is logged and listed in the
+material's ``rtc_rebuild_report`` JSON property). RTC groups left without
+users are removed.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+
+import bpy
+import numpy as np
+
+from ..terrain_model.plan import SLOT_BUMP, SLOT_CROSSOVER, LayerPlan, ScenePlan
+from .bump import build_bump_group
+from .datablocks import (PREFIX, feed, get_or_create_material, is_rtc, link, new_node,
+                         remove_unused_rtc_groups, rgba, socket, tag)
+from .four_colour import build_four_colour_group
+from .resolve import build_resolve_group, set_resolve_inputs
+from .terrain_inputs import build_terrain_inputs_group
+from .turbulence import build_turbulence_group, set_turbulence_inputs
+
+log = logging.getLogger(__name__)
+
+SHADINGS = ("lit", "unlit")
+_F32 = np.float32
+
+# Layout (node editor coordinates).
+_LAYER_DY = -1000.0
+_X_INPUTS = -1800.0
+_X_TURB = -1300.0
+_X_GROUP = -900.0
+_X_SHADE = -500.0
+_X_CLOSURE = -200.0
+_X_MIX = 200.0
+
+
+def layer_node_name(index: int, role: str) -> str:
+    """Name of layer ``index``'s node for ``role`` (e.g. ``"RTC L2 Resolve"``)."""
+    return f"{PREFIX}L{index} {role}"
+
+
+def aov_node_name(aov: str) -> str:
+    return f"{PREFIX}AOV {aov}"
+
+
+class _Builder:
+    def __init__(self, tree, plan: ScenePlan, ambient_rgb, shading: str, aov_outputs: bool):
+        self.tree = tree
+        self.plan = plan
+        self.ambient = np.asarray(ambient_rgb, dtype=_F32).reshape(3)
+        self.shading = shading
+        self.aovs = aov_outputs
+        self._aov_row = 0
+
+    # -- helpers ---------------------------------------------------------
+    def node(self, idname, name, location, **props):
+        return new_node(self.tree, idname, name, location, rtc_tag=True, **props)
+
+    def group_node(self, group, name, location):
+        n = self.node("ShaderNodeGroup", name, location)
+        n.node_tree = group
+        n.label = name[len(PREFIX):]
+        return n
+
+    def aov(self, aov_name, value, kind):
+        """Shader AOV Output writing ``value`` (socket or constant) as COLOR or VALUE."""
+        if not self.aovs:
+            return
+        n = self.node("ShaderNodeOutputAOV", aov_node_name(aov_name),
+                      (900.0, -120.0 * self._aov_row), aov_name=aov_name)
+        self._aov_row += 1
+        n["rtc_aov_type"] = kind
+        target = n.inputs["Color"] if kind == "COLOR" else n.inputs["Value"]
+        if not isinstance(value, bpy.types.NodeSocket) and kind == "COLOR":
+            value = rgba(value[:3])
+        feed(self.tree, target, value)
+
+    def turbulence(self, lp: LayerPlan, slot: int, tp, role: str, location):
+        g = build_turbulence_group(tp.octaves)
+        n = self.group_node(g, layer_node_name(lp.index, role), location)
+        link(self.tree, self.inputs.outputs["Position"], n.inputs["Vector"])
+        set_turbulence_inputs(n, tp)
+        out = n.outputs["Value"]
+        self.aov(f"rtc_t_{lp.index}_{slot}", out, "VALUE")
+        return out
+
+    # -- parts -----------------------------------------------------------
+    def build(self):
+        tree = self.tree
+        self.inputs = self.group_node(build_terrain_inputs_group(), f"{PREFIX}Terrain Inputs",
+                                      (_X_INPUTS, 0.0))
+        ti = self.inputs.outputs
+        self.aov("rtc_pos", ti["Position"], "COLOR")
+        self.aov("rtc_nrm", ti["Normal"], "COLOR")
+        self.aov("rtc_height", ti["Height"], "VALUE")
+        self.aov("rtc_slope", ti["Slope"], "VALUE")
+
+        closures, effective = [], []
+        for lp in self.plan.layers:
+            y = lp.index * _LAYER_DY
+            ct = self.colour(lp, y)
+            self.aov(f"rtc_colour_{lp.index}", ct, "COLOR")
+            closures.append(self.closure(lp, ct, y))
+            effective.append(self.mask(lp, effective, y))
+
+        result = closures[0]
+        for lp in self.plan.layers[1:]:
+            y = lp.index * _LAYER_DY
+            mix = self.node("ShaderNodeMixShader", layer_node_name(lp.index, "Mix"),
+                            (_X_MIX + 150.0 * lp.index, y))
+            feed(tree, mix.inputs[0], effective[lp.index] if effective[lp.index] is not None
+                 else 1.0)
+            link(tree, result, mix.inputs[1])
+            link(tree, closures[lp.index], mix.inputs[2])
+            result = mix.outputs[0]
+        output = self.node("ShaderNodeOutputMaterial", f"{PREFIX}Output",
+                           (_X_MIX + 150.0 * len(self.plan.layers) + 200.0, 0.0), target="ALL")
+        link(tree, result, output.inputs["Surface"])
+        for n in tree.nodes:
+            if n.bl_idname == "ShaderNodeOutputMaterial" and n != output:
+                n.is_active_output = False
+        output.is_active_output = True
+
+    def colour(self, lp: LayerPlan, y):
+        c = lp.colours_linear
+        if lp.constant_colour:
+            rgb = self.node("ShaderNodeRGB", layer_node_name(lp.index, "Colour"), (_X_GROUP, y))
+            rgb.outputs[0].default_value = rgba(c[0])
+            return rgb.outputs[0]
+        fc = self.group_node(build_four_colour_group(), layer_node_name(lp.index, "Four Colour"),
+                             (_X_GROUP, y))
+        for k in range(4):
+            fc.inputs[f"C{k + 1}"].default_value = rgba(c[k])
+        for k, tp in enumerate(lp.colour_turbulence):
+            if tp is None:
+                fc.inputs[f"T{k + 1}"].default_value = 0.0
+                continue
+            t = self.turbulence(lp, k, tp, f"Colour T{k + 1}", (_X_TURB, y + 250.0 - 180.0 * k))
+            link(self.tree, t, fc.inputs[f"T{k + 1}"])
+        return fc.outputs["Colour"]
+
+    def closure(self, lp: LayerPlan, ct, y):
+        tree = self.tree
+        if self.shading == "unlit":
+            em = self.node("ShaderNodeEmission", layer_node_name(lp.index, "Unlit"),
+                           (_X_CLOSURE, y))
+            link(tree, ct, em.inputs["Color"])
+            em.inputs["Strength"].default_value = 1.0
+            return em.outputs[0]
+        normal = None
+        if lp.bump is not None:
+            bt = self.turbulence(lp, SLOT_BUMP, lp.bump.turbulence, "Bump T",
+                                 (_X_TURB, y - 350.0))
+            bump = self.group_node(build_bump_group(), layer_node_name(lp.index, "Bump"),
+                                   (_X_GROUP, y - 350.0))
+            link(tree, bt, bump.inputs["Height"])
+            bump.inputs["Size"].default_value = float(lp.bump.distance_m)
+            normal = bump.outputs["Normal"]
+            if self.aovs:
+                xf = self.node("ShaderNodeVectorTransform",
+                               layer_node_name(lp.index, "Bump to Object"),
+                               (_X_SHADE, y - 500.0), vector_type="NORMAL",
+                               convert_from="WORLD", convert_to="OBJECT")
+                link(tree, normal, xf.inputs[0])
+                nz = self.node("ShaderNodeVectorMath", layer_node_name(lp.index, "Bump Normalize"),
+                               (_X_CLOSURE, y - 500.0), operation="NORMALIZE")
+                link(tree, xf.outputs[0], nz.inputs[0])
+                self.aov(f"rtc_bump_{lp.index}", nz.outputs["Vector"], "COLOR")
+        kd = self.node("ShaderNodeVectorMath", layer_node_name(lp.index, "Kd"), (_X_SHADE, y),
+                       operation="SCALE")
+        link(tree, ct, kd.inputs[0])
+        socket(kd.inputs, "Scale").default_value = float(lp.kd)
+        diffuse = self.node("ShaderNodeBsdfDiffuse", layer_node_name(lp.index, "Diffuse"),
+                            (_X_CLOSURE, y))
+        link(tree, kd.outputs["Vector"], diffuse.inputs["Color"])
+        diffuse.inputs["Roughness"].default_value = 0.0
+        if normal is not None:
+            link(tree, normal, diffuse.inputs["Normal"])
+        ambient = (_F32(lp.ka) * self.ambient).astype(_F32)
+        if not np.any(ambient > 0):
+            return diffuse.outputs[0]
+        amb = self.node("ShaderNodeVectorMath", layer_node_name(lp.index, "Ambient"),
+                        (_X_SHADE, y - 180.0), operation="MULTIPLY")
+        link(tree, ct, amb.inputs[0])
+        amb.inputs[1].default_value = tuple(float(v) for v in ambient)
+        em = self.node("ShaderNodeEmission", layer_node_name(lp.index, "Ambient Emission"),
+                       (_X_CLOSURE, y - 180.0))
+        link(tree, amb.outputs["Vector"], em.inputs["Color"])
+        em.inputs["Strength"].default_value = 1.0
+        add = self.node("ShaderNodeAddShader", layer_node_name(lp.index, "Lit"),
+                        (_X_CLOSURE + 180.0, y))
+        link(tree, diffuse.outputs[0], add.inputs[0])
+        link(tree, em.outputs[0], add.inputs[1])
+        return add.outputs[0]
+
+    def mask(self, lp: LayerPlan, effective, y):
+        """Build M_L and M_eff; returns the M_eff socket (None = constant 1)."""
+        tree = self.tree
+        own = None
+        if lp.mask_terms:
+            rn = None
+            if lp.crossover is not None:
+                rn = self.turbulence(lp, SLOT_CROSSOVER, lp.crossover, "Cross T",
+                                     (_X_TURB, y - 650.0))
+            g = build_resolve_group(lp.mask_terms, rn is not None)
+            res = self.group_node(g, layer_node_name(lp.index, "Resolve"), (_X_GROUP, y - 650.0))
+            ti = self.inputs.outputs
+            for q in ("Height", "Slope"):
+                if q in res.inputs:
+                    link(tree, ti[q], res.inputs[q])
+            if rn is not None:
+                link(tree, rn, res.inputs["Noise"])
+            set_resolve_inputs(res, lp.mask_terms)
+            own = res.outputs["Mask"]
+        parent = effective[lp.parent] if lp.parent >= 0 else None
+        if lp.is_root or self.plan.layers[lp.parent].is_root or parent is None:
+            eff = own
+        elif own is None:
+            eff = parent
+        else:
+            mul = self.node("ShaderNodeMath", layer_node_name(lp.index, "Eff"),
+                            (_X_SHADE, y - 650.0), operation="MULTIPLY")
+            link(tree, own, mul.inputs[0])
+            link(tree, parent, mul.inputs[1])
+            eff = mul.outputs[0]
+        self.aov(f"rtc_mask_{lp.index}", own if own is not None else 1.0, "VALUE")
+        self.aov(f"rtc_eff_{lp.index}", eff if eff is not None else 1.0, "VALUE")
+        return eff
+
+
+# ---------------------------------------------------------------------------
+# Rebuild bookkeeping
+# ---------------------------------------------------------------------------
+
+def _socket_ref(s):
+    return {"identifier": s.identifier, "name": s.name}
+
+
+def _find_socket(sockets, ref):
+    for s in sockets:
+        if s.identifier == ref["identifier"] and s.name == ref["name"]:
+            return s
+    named = [s for s in sockets if s.name == ref["name"] and s.enabled]
+    return named[0] if len(named) == 1 else None
+
+
+def _remove_rtc_nodes(tree) -> list:
+    """Remove RTC nodes; return the links that joined them to user nodes."""
+    kept = []
+    for lk in tree.links:
+        a, b = is_rtc(lk.from_node), is_rtc(lk.to_node)
+        if a != b:
+            kept.append({"from": lk.from_node.name,
+                         "from_socket": _socket_ref(lk.from_socket),
+                         "to": lk.to_node.name,
+                         "to_socket": _socket_ref(lk.to_socket),
+                         "rtc_to": b})
+    for n in [n for n in tree.nodes if is_rtc(n)]:
+        tree.nodes.remove(n)
+    # A user node squatting on an RTC name is renamed out of the way.
+    for n in tree.nodes:
+        if n.name.startswith(PREFIX):
+            old = n.name
+            n.name = "User " + old
+            log.info("renamed user node %r to %r (the RTC prefix is reserved)", old, n.name)
+            for rec in kept:
+                for k in ("from", "to"):
+                    if rec[k] == old:
+                        rec[k] = n.name
+    return kept
+
+
+def _restore_links(tree, saved) -> tuple[list, list]:
+    restored, lost = [], []
+    for rec in saved:
+        desc = (f"{rec['from']}:{rec['from_socket']['name']} -> "
+                f"{rec['to']}:{rec['to_socket']['name']}")
+        fn, tn = tree.nodes.get(rec["from"]), tree.nodes.get(rec["to"])
+        fs = _find_socket(fn.outputs, rec["from_socket"]) if fn else None
+        ts = _find_socket(tn.inputs, rec["to_socket"]) if tn else None
+        if fs is None or ts is None or (rec["rtc_to"] and ts.is_linked):
+            lost.append(desc)
+            continue
+        tree.links.new(fs, ts)
+        restored.append(desc)
+    for d in lost:
+        log.warning("rebuild could not restore the link %s", d)
+    return restored, lost
+
+
+def build_terrain_material(plan: ScenePlan, *, name: str = "RTC Terrain",
+                           ambient_rgb=(0.0, 0.0, 0.0), shading: str = "lit",
+                           aov_outputs: bool = False) -> bpy.types.Material:
+    """Build (or rebuild in place) the terrain material for ``plan``.
+
+    Parameters
+    ----------
+    plan : ScenePlan
+        The compiled layer tree; every float32 constant comes from it.
+    name : str
+        Material name (reused if it exists; RTC nodes in it are replaced, the
+        user's nodes kept).
+    ambient_rgb : (3,) float
+        Ambient radiance, scene-linear RGB; each layer adds an emission of
+        Ct·Ka·ambient_rgb (omitted where that is 0).
+    shading : "lit" | "unlit"
+        "lit": per layer a Diffuse BSDF (colour Kd·Ct, bump normal) plus the
+        ambient emission; "unlit": per layer an Emission of Ct (strength 1).
+    aov_outputs : bool
+        Add the Shader AOV outputs described in the module docstring (declare
+        them with :func:`declare_aovs`).
+
+    Returns
+    -------
+    bpy.types.Material
+        Tagged ``rtc_generated``; ``rtc_rebuild_report`` holds a JSON object
+        with the user links that were ``restored`` and ``lost``.
+    """
+    if shading not in SHADINGS:
+        raise ValueError(f"shading: {shading!r} must be one of {SHADINGS}")
+    if not plan.layers:
+        raise ValueError("plan.layers: empty")
+    mat, created = get_or_create_material(name)
+    tree = mat.node_tree
+    if created:
+        tree.nodes.clear()  # the default Principled BSDF + Material Output
+    saved = _remove_rtc_nodes(tree)
+    _Builder(tree, plan, ambient_rgb, shading, bool(aov_outputs)).build()
+    restored, lost = _restore_links(tree, saved)
+    mat["rtc_rebuild_report"] = json.dumps({"restored": restored, "lost": lost})
+    mat["rtc_shading"] = shading
+    tag(mat)
+    remove_unused_rtc_groups()
+    return mat
+
+
+def rebuild_report(material) -> dict:
+    """The links to user nodes that the last rebuild restored / lost."""
+    return json.loads(material.get("rtc_rebuild_report", '{"restored": [], "lost": []}'))
+
+
+def declare_aovs(view_layer, material) -> list[str]:
+    """Declare ``material``'s Shader AOV outputs on ``view_layer`` (idempotent).
+
+    RTC AOV nodes say their type (COLOR / VALUE); for other AOV nodes a linked
+    Color input means COLOR. Stale ``rtc_*`` AOVs that the material no longer
+    writes are removed. Returns the declared names.
+    """
+    wanted = {}
+    for n in material.node_tree.nodes:
+        if n.bl_idname != "ShaderNodeOutputAOV" or not n.aov_name:
+            continue
+        kind = n.get("rtc_aov_type") or ("COLOR" if n.inputs["Color"].is_linked else "VALUE")
+        wanted[n.aov_name] = kind
+    existing = {a.name: a for a in view_layer.aovs}
+    for aov_name in list(existing):
+        if aov_name.startswith("rtc_") and aov_name not in wanted:
+            view_layer.aovs.remove(existing.pop(aov_name))
+    for aov_name, kind in wanted.items():
+        a = existing.get(aov_name)
+        if a is None:
+            a = view_layer.aovs.add()
+            a.name = aov_name
+        a.type = kind
+    return list(wanted)
+
+
+__all__ = ["build_terrain_material", "declare_aovs", "rebuild_report", "layer_node_name",
+           "aov_node_name", "SHADINGS"]
