@@ -112,9 +112,16 @@ def octave_table(noise: NoiseParams, frequency_scale: float = 1.0, amplitude_sca
 
 
 def plan_turbulence(noise: NoiseParams, offset, frequency_scale=1.0, amplitude_scale=1.0,
-                    max_coordinate_m=1.0e4, max_octaves=None) -> TurbulencePlan | None:
-    """A :class:`TurbulencePlan`, or None when T is identically 0."""
+                    max_coordinate_m=1.0e4, max_octaves=None,
+                    warnings: list | None = None) -> TurbulencePlan | None:
+    """A :class:`TurbulencePlan`, or None when T is identically 0.
+
+    Dropped-octave warnings are also appended to ``warnings`` when given (they
+    matter most when every octave was dropped and no plan is returned).
+    """
     f, a, w = octave_table(noise, frequency_scale, amplitude_scale, max_coordinate_m, max_octaves)
+    if warnings is not None:
+        warnings.extend(w)
     if f.shape[0] == 0:
         return None
     return TurbulencePlan(f, a, np.asarray(offset, _F32), _F32(noise.persistence), w)
@@ -166,6 +173,8 @@ class LayerPlan:
     ka: np.float32
     kd: np.float32
     enabled: bool = True
+    warnings: tuple = ()
+    """Octaves dropped from this layer's turbulences, and why."""
 
     @property
     def is_root(self) -> bool:
@@ -234,10 +243,12 @@ def plan_layer(layer: Layer, index: int, depth: int, parent: int, height_range_m
     colours = srgb_to_linear(np.asarray(layer.colours, dtype=np.float64)).astype(_F32)
     seed = int(layer.noise_seed)
     coord = max_coordinate_m + OFFSET_RANGE_M / 2
+    warnings: list = []
 
     def colour_t(slot):
         return plan_turbulence(layer.colour_noise, layer_noise_offset(seed, slot),
-                               max_coordinate_m=coord, max_octaves=max_colour_octaves)
+                               max_coordinate_m=coord, max_octaves=max_colour_octaves,
+                               warnings=warnings)
 
     c1, c2, c3, c4 = (tuple(float(v) for v in c) for c in colours)
     t1 = colour_t(SLOT_COLOUR_1) if c1 != c2 else None
@@ -249,7 +260,8 @@ def plan_layer(layer: Layer, index: int, depth: int, parent: int, height_range_m
     if b.enabled and b.size_m > 0:
         bt = plan_turbulence(b.noise, layer_noise_offset(seed, SLOT_BUMP),
                              frequency_scale=b.mimic, amplitude_scale=b.bumpiness,
-                             max_coordinate_m=coord, max_octaves=max_bump_octaves)
+                             max_coordinate_m=coord, max_octaves=max_bump_octaves,
+                             warnings=warnings)
         if bt is not None:
             bump = BumpPlan(bt, _F32(b.size_m))
 
@@ -259,14 +271,14 @@ def plan_layer(layer: Layer, index: int, depth: int, parent: int, height_range_m
         if layer.conditions.use_crossover_noise:
             crossover = plan_turbulence(layer.conditions.crossover_noise,
                                         layer_noise_offset(seed, SLOT_CROSSOVER),
-                                        max_coordinate_m=coord)
+                                        max_coordinate_m=coord, warnings=warnings)
         bound = crossover.upper_bound if crossover is not None else 0.0
         terms = _mask_terms(layer, height_range_m, bound)
 
     return LayerPlan(index=index, name=layer.name, depth=depth, parent=parent,
                      colours_linear=colours, colour_turbulence=(t1, t2, t3), bump=bump,
                      mask_terms=terms, crossover=crossover, ka=_F32(layer.ka), kd=_F32(layer.kd),
-                     enabled=True)
+                     enabled=True, warnings=tuple(dict.fromkeys(warnings)))
 
 
 def plan_scene(root: Layer, height_range_m: float, max_coordinate_m: float = 1.0e4,
@@ -292,9 +304,7 @@ def plan_scene(root: Layer, height_range_m: float, max_coordinate_m: float = 1.0
                         is_root=entry.index == 0)
         index_map[entry.index] = lp.index
         plans.append(lp)
-        for t in (*lp.colour_turbulence, lp.bump.turbulence if lp.bump else None, lp.crossover):
-            if t is not None:
-                warnings.extend(f"layer {lp.name!r}: {w}" for w in t.warnings)
+        warnings.extend(f"layer {lp.name!r}: {w}" for w in lp.warnings)
     if not plans:
         raise ValueError("layers[0].enabled: the base layer cannot be disabled")
     return ScenePlan(tuple(plans), float(height_range_m), float(max_coordinate_m),

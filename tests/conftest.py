@@ -25,3 +25,7 @@ def _load_root_package():
 
 
 _load_root_package()
+
+# test helpers (hard_cases.py, cycles_probe.py, rsl_parser.py) import by plain name
+if str(ROOT / "tests") not in sys.path:
+    sys.path.insert(0, str(ROOT / "tests"))
