@@ -1,0 +1,200 @@
+"""Export a scene as the thesis's RSL modules and a RIB scene for Aqsis 1.8.
+
+:func:`export_scene` is the entry point for the add-on's button and for the
+command line (``rtc.py export-rsl SCENE --out DIR``: the CLI calls
+:func:`add_cli_arguments` and :func:`run_cli`).
+
+The folder receives ``setting.h``, ``turbulence.h``, ``colour.h``,
+``bump_mapping.h``, ``resolve_function.h``, ``terrain_shader.sl`` and
+``terrain.rib``. They are written into a temporary folder first and moved
+into place only when all are complete, so a failure leaves nothing half
+written.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import shutil
+import sys
+import tempfile
+
+import numpy as np
+
+from ..terrain_model.errors import RTCError
+from ..terrain_model.heightmap import Heightmap
+from ..terrain_model.scene import Scene, validate_scene
+from ..terrain_model.terrain import decimate as decimate_heightmap
+from ..terrain_model.terrain import load_terrain, plan_for
+from .modules import MODULE_FILES, layer_symbols, shader_parameters
+from .rib_writer import RIB_FILE, write_rib
+from .rsl_writer import ExportError, rtc_version, write_shader_modules
+
+__all__ = ["export_scene", "add_cli_arguments", "run_cli", "EXPORT_FILES", "ExportError"]
+
+#: Every file an export writes, in this order.
+EXPORT_FILES = MODULE_FILES + (RIB_FILE,)
+
+#: Up to this many samples the RIB notes the decimation's RMS height error
+#: (``terrain.decimate`` re-interpolates the whole map in float64 to measure it).
+_RMS_LIMIT = 2049 * 2049
+
+
+def _check_decimate(decimate, out_dir) -> int:
+    if decimate is None:
+        return 1
+    if isinstance(decimate, bool) or not isinstance(decimate, (int, np.integer)) or int(decimate) < 1:
+        raise ExportError(out_dir, f"decimate {decimate!r} must be an integer ≥ 1",
+                          "use 1 (or leave it out) to keep every sample")
+    return int(decimate)
+
+
+def _as_heightmap(heightmap, scene: Scene) -> Heightmap:
+    if heightmap is None:
+        return load_terrain(scene)
+    if isinstance(heightmap, Heightmap):
+        return heightmap
+    arr = np.asarray(heightmap)
+    return Heightmap(arr, float(scene.terrain.cell_size_m or 1.0), source="array", format="array")
+
+
+def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:
+    """Refuse a file or a non-empty folder (unless ``overwrite``); True if the folder exists."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ExportError(out_dir, "is a file, not a folder", "choose a folder for the export")
+    if out_dir.is_dir():
+        try:
+            non_empty = any(out_dir.iterdir())
+        except OSError as exc:
+            raise ExportError(out_dir, f"cannot be read: {exc.strerror or exc}") from None
+        if non_empty and not overwrite:
+            raise ExportError(out_dir, "the folder is not empty; refusing to write into it",
+                              "choose an empty or new folder, or pass overwrite=True "
+                              "(--overwrite) to replace the exported files")
+        return True
+    return False
+
+
+def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version) -> None:
+    symbols = layer_symbols(plan)
+    write_shader_modules(folder, plan, scene_name=scene.name, version=version)
+    note = ""
+    if factor > 1 and heightmap.rows * heightmap.cols <= _RMS_LIMIT:
+        # terrain.decimate keeps the same samples; it also measures what dropping them costs
+        _, rms = decimate_heightmap(heightmap, factor)
+        note = f"decimation height RMS error {rms:.4g} m"
+    with open(folder / RIB_FILE, "w", encoding="ascii", newline="\n", buffering=1 << 20) as fh:
+        write_rib(fh, scene, heightmap, plan, shader_parameters(plan, symbols), version=version,
+                  decimate=factor, decimation_note=note)
+
+
+def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
+                 decimate: int | None = None) -> list[pathlib.Path]:
+    """Write the scene's RSL modules and ``terrain.rib`` into ``out_dir``.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (validated here).
+    out_dir : str or os.PathLike
+        The export folder; created if missing (with its parents).
+    overwrite : bool
+        Allow writing into a non-empty folder; the export's files are
+        replaced, other files are left alone. Without it a non-empty folder
+        is refused with an :class:`ExportError` naming it.
+    heightmap : Heightmap or 2-D array, optional
+        The terrain as the Blender scene uses it (already decimated by the
+        scene's ``terrain.decimate``). Default: ``load_terrain(scene)``.
+        An array is taken as heights in metres with the scene's cell size.
+    decimate : int, optional
+        Keep only every n-th sample (and the last) for the RIB's patch mesh;
+        the shaders' height range and the camera's ground height still come
+        from the full map.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The written files, in :data:`EXPORT_FILES` order.
+    """
+    out_dir = pathlib.Path(os.fspath(out_dir))
+    validate_scene(scene)
+    factor = _check_decimate(decimate, out_dir)
+    exists = _check_folder(out_dir, overwrite)
+    hm = _as_heightmap(heightmap, scene)
+    if hm.rows < 2 or hm.cols < 2:
+        raise ExportError(out_dir, f"the heightmap has {hm.cols}×{hm.rows} samples; "
+                          "the RIB patch mesh needs at least 2×2")
+    if not all(np.isfinite(hm.heights[r:r + 256]).all() for r in range(0, hm.rows, 256)):
+        raise ExportError(out_dir, "the heightmap holds non-finite heights",
+                          "fill or reject no-data samples when loading it")
+    plan = plan_for(scene, hm)
+    version = rtc_version()
+
+    parent = out_dir.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.rtc-export-",
+                                            dir=out_dir if exists else parent))
+    except OSError as exc:
+        raise ExportError(out_dir, f"cannot create a temporary folder: {exc.strerror or exc}") from None
+    try:
+        try:
+            _write_all(tmp, scene, hm, plan, factor, version)
+        except ValueError as exc:
+            raise ExportError(out_dir, str(exc)) from None
+        except OSError as exc:
+            raise ExportError(out_dir, f"write failed: {exc.strerror or exc}; nothing was written") from None
+        if not exists:
+            try:
+                os.rename(tmp, out_dir)      # the whole folder appears at once
+                return [out_dir / name for name in EXPORT_FILES]
+            except OSError:
+                # Someone created the folder meanwhile: check it again, then move file by file.
+                _check_folder(out_dir, overwrite)
+        for name in EXPORT_FILES:
+            target = out_dir / name
+            if target.is_dir():
+                raise ExportError(target, "is a folder; cannot replace it with an exported file")
+            try:
+                os.replace(tmp / name, target)
+            except OSError as exc:
+                raise ExportError(target, f"cannot move the finished file into place: "
+                                  f"{exc.strerror or exc}") from None
+        return [out_dir / name for name in EXPORT_FILES]
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+# --------------------------------------------------------------------------
+# Command line
+# --------------------------------------------------------------------------
+
+def add_cli_arguments(parser) -> None:
+    """Add ``scene``, ``--out``, ``--overwrite`` and ``--decimate`` to an argparse parser."""
+    parser.add_argument("scene", help="scene file (.toml)")
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="folder for the RSL modules and terrain.rib (created if missing)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="write into a non-empty folder, replacing the exported files")
+    parser.add_argument("--decimate", type=int, default=None, metavar="N",
+                        help="keep every N-th heightmap sample in the RIB's patch mesh")
+
+
+def run_cli(args, stdout=None, stderr=None) -> int:
+    """Run the export for parsed ``args``; print the files; 0 on success, 1 on an RTCError."""
+    from ..terrain_model.scene_io import load_scene
+
+    stdout = stdout or sys.stdout
+    stderr = stderr or sys.stderr
+    try:
+        scene = load_scene(args.scene)
+        files = export_scene(scene, args.out, overwrite=bool(getattr(args, "overwrite", False)),
+                             decimate=getattr(args, "decimate", None))
+    except RTCError as exc:
+        print(f"error: {exc}", file=stderr)
+        return 1
+    for path in files:
+        print(path, file=stdout)
+    print(f"compile and render:  cd {files[0].parent} && aqsl -I. terrain_shader.sl && aqsis terrain.rib",
+          file=stdout)
+    return 0

@@ -1,0 +1,530 @@
+"""The text of the thesis's shader modules, compiled from a :class:`ScenePlan`.
+
+Files (spec §4): ``setting.h`` (every layer's constants as ``#define``),
+``turbulence.h`` (T of §3.1), ``colour.h`` (the four-colour mix per layer and
+the lighting), ``bump_mapping.h`` (the bumped normal of §4.2),
+``resolve_function.h`` (each layer's mask of §4.3) and ``terrain_shader.sl``
+(the surface shader: per layer colour, normal, lit colour, then the tree
+resolve of §4.4).
+
+The RSL is the subset Aqsis 1.8's ``aqsl`` accepts (RSL 1): no structs or
+arrays, no variables outside a function or the shader, every function defined
+before it is called, exactly one ``return`` in a non-void function (an aqsl
+rule), relations (``<``, ``>=``) only in conditions, ``/* */`` comments and
+plain ASCII. Only what the scene uses is emitted: a layer without bump has no
+bump call, a layer without crossover noise no crossover turbulence, a
+switched-off limit no test, a one-colour layer no colour turbulence; when no
+layer bumps, ``bump_mapping.h`` holds no code at all.
+
+Operation order follows ``terrain_model/reference.py`` exactly:
+``e0 = lower + rn``, ``e1 = upper + rn``; masks multiplied min height, max
+height, min slope, max slope; effective mask ``M_L · M_parent``;
+``result = mix(result, lit_L, M_eff)`` in pre-order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..terrain_model.plan import LayerPlan, ScenePlan, TurbulencePlan
+from .identifiers import unique_identifiers
+from .numbers import format_float, format_int
+
+__all__ = ["SHADER_NAME", "MODULE_FILES", "ShaderParameter", "LayerSymbols", "layer_symbols",
+           "shader_parameters", "render_modules", "comment_text"]
+
+#: The surface shader's name (its file is ``terrain_shader.sl``, compiled ``terrain_shader.slx``).
+SHADER_NAME = "terrain_shader"
+
+#: The module files, in include order (the shader last).
+MODULE_FILES = ("setting.h", "turbulence.h", "colour.h", "bump_mapping.h", "resolve_function.h",
+                "terrain_shader.sl")
+
+_F32 = np.float32
+
+
+# --------------------------------------------------------------------------
+# Names
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class LayerSymbols:
+    """The RSL names belonging to one layer."""
+
+    index: int
+    name: str
+    ident: str
+    """Sanitised, unique identifier (see :mod:`.identifiers`)."""
+
+    @property
+    def macro(self) -> str:
+        """Prefix of the layer's ``#define``s in ``setting.h``: ``L<index>``."""
+        return f"L{self.index}"
+
+
+def layer_symbols(plan: ScenePlan) -> list[LayerSymbols]:
+    """Identifiers for the plan's layers, in pre-order."""
+    ids = unique_identifiers([lp.name for lp in plan.layers])
+    return [LayerSymbols(lp.index, lp.name, ident) for lp, ident in zip(plan.layers, ids)]
+
+
+@dataclass(frozen=True)
+class ShaderParameter:
+    """One parameter of ``terrain_shader``: its RSL type, name and default (float32 values)."""
+
+    type: str            # "float" or "color"
+    name: str
+    value: tuple         # float32 components (1 for float, 3 for color)
+    macro: str           # the setting.h #define holding the default
+
+    def rsl_default(self) -> str:
+        return self.macro
+
+
+def comment_text(text) -> str:
+    """``text`` made safe inside ``/* */`` and ``#`` comments: one ASCII line, no ``*/``."""
+    s = str(text).encode("ascii", "backslashreplace").decode("ascii")
+    s = " ".join(s.split())
+    # no comment delimiters, no trigraphs (??/ is a backslash to a C preprocessor)
+    return s.replace("*/", "* /").replace("/*", "/ *").replace("??", "? ?")
+
+
+def _used_colours(lp: LayerPlan) -> list[int]:
+    """Indices (0..3) of the colours the layer's mix reads."""
+    t1, t2, t3 = lp.colour_turbulence
+    if t3 is None:
+        return [0]
+    used = [0]
+    if t1 is not None:
+        used.append(1)
+    used.append(2)
+    if t2 is not None:
+        used.append(3)
+    return used
+
+
+def shader_parameters(plan: ScenePlan, symbols=None) -> list[ShaderParameter]:
+    """The shader's parameters: per layer Ka, Kd and the colours its mix reads.
+
+    Their defaults are the ``setting.h`` constants; the RIB passes the same
+    values explicitly so a user can change them without recompiling.
+    """
+    symbols = symbols or layer_symbols(plan)
+    out = []
+    for lp, sym in zip(plan.layers, symbols):
+        out.append(ShaderParameter("float", f"Ka_{sym.ident}", (_F32(lp.ka),), f"{sym.macro}_KA"))
+        out.append(ShaderParameter("float", f"Kd_{sym.ident}", (_F32(lp.kd),), f"{sym.macro}_KD"))
+        for k in _used_colours(lp):
+            rgb = tuple(_F32(c) for c in lp.colours_linear[k])
+            out.append(ShaderParameter("color", f"c{k + 1}_{sym.ident}", rgb, f"{sym.macro}_C{k + 1}"))
+    return out
+
+
+# --------------------------------------------------------------------------
+# Helpers
+# --------------------------------------------------------------------------
+
+def _num(x) -> str:
+    return format_float(x)
+
+
+def _scalar_define(value) -> str:
+    text = _num(value)
+    return f"({text})" if text.startswith("-") else text
+
+
+def _triple(kind: str, values) -> str:
+    return f"{kind} (" + ", ".join(_num(v) for v in values) + ")"
+
+
+def _check_octave_table(tp: TurbulencePlan, what: str):
+    """The RSL loop (f /= p, a *= p in float32) must reproduce the plan's table exactly."""
+    p = _F32(tp.persistence)
+    f = _F32(tp.frequencies[0])
+    a = _F32(tp.amplitudes[0])
+    with np.errstate(over="ignore", under="ignore"):
+        for i in range(tp.octaves):
+            if f != tp.frequencies[i] or a != tp.amplitudes[i]:
+                raise ValueError(f"{what}: octave {i} of the plan is not f_0/p^i, a_0·p^i in float32; "
+                                 "the RSL turbulence loop cannot reproduce it")
+            f = _F32(f / p)
+            a = _F32(a * p)
+
+
+def _turbulence_defines(prefix: str, tp: TurbulencePlan, what: str) -> list[str]:
+    _check_octave_table(tp, what)
+    return [
+        f"#define {prefix}_FREQ {_scalar_define(tp.frequency)}",
+        f"#define {prefix}_AMP {_scalar_define(tp.amplitude)}",
+        f"#define {prefix}_OCTAVES {format_int(tp.octaves)}",
+        f"#define {prefix}_PERSISTENCE {_scalar_define(tp.persistence)}",
+    ]
+
+
+def _turbulence_call(point: str, prefix: str, offset_macro: str) -> str:
+    return (f"rtc_turbulence({point}, {prefix}_FREQ, {prefix}_AMP, {prefix}_OCTAVES, "
+            f"{prefix}_PERSISTENCE, {offset_macro})")
+
+
+def _shared_colour_turbulence(lp: LayerPlan) -> TurbulencePlan | None:
+    present = [t for t in lp.colour_turbulence if t is not None]
+    if not present:
+        return None
+    first = present[0]
+    for t in present[1:]:
+        same = (t.octaves == first.octaves and np.array_equal(t.frequencies, first.frequencies)
+                and np.array_equal(t.amplitudes, first.amplitudes)
+                and _F32(t.persistence) == _F32(first.persistence))
+        if not same:
+            raise ValueError(f"layer {lp.name!r}: the three colour turbulences differ in f, a, n or p; "
+                             "the export shares one set of colour-noise constants per layer")
+    return first
+
+
+_TERM_MACRO = {"min_height": "MIN_HEIGHT", "max_height": "MAX_HEIGHT",
+               "min_slope": "MIN_SLOPE", "max_slope": "MAX_SLOPE"}
+
+
+def _header(filename: str, role: str, scene_name: str, version: str) -> list[str]:
+    return [
+        "/*",
+        f" * {filename} -- {role}",
+        f" * Written by RTC Terrain {comment_text(version)} from the scene \"{comment_text(scene_name)}\".",
+        " * RenderMan Shading Language 1 for Aqsis 1.8: compile with  aqsl -I. terrain_shader.sl",
+        " * Generated: re-export instead of editing; every number is the float32 value of the",
+        " * scene's compiled plan, written so that it reads back bit-exactly.",
+        " */",
+    ]
+
+
+def _guard(filename: str) -> str:
+    return "RTC_" + filename.upper().replace(".", "_")
+
+
+# --------------------------------------------------------------------------
+# The modules
+# --------------------------------------------------------------------------
+
+class _Features:
+    """Which parts of the model the scene uses."""
+
+    def __init__(self, plan: ScenePlan):
+        self.bump = any(lp.bump is not None for lp in plan.layers)
+        self.plain_normal = any(lp.bump is None for lp in plan.layers)
+        self.height = any(t.quantity == "height" for lp in plan.layers for t in lp.mask_terms)
+        self.slope = any(t.quantity == "slope" for lp in plan.layers for t in lp.mask_terms)
+        self.crossover = any(lp.crossover is not None for lp in plan.layers)
+        self.colour_noise = any(not lp.constant_colour for lp in plan.layers)
+        self.turbulence = self.bump or self.crossover or self.colour_noise
+        self.masks = any(lp.mask_terms for lp in plan.layers)
+
+
+def _setting_h(plan, symbols, head) -> str:
+    g = _guard("setting.h")
+    out = head + [
+        f"#ifndef {g}",
+        f"#define {g} 1",
+        "",
+        "/* Units: metres (heights, bump size, noise offsets), degrees (slopes), cycles per metre",
+        " * (noise frequency); colours are scene-linear RGB (converted from the scene's sRGB).",
+        " * Heights are metres above the terrain's lowest sample; ratio limits are already",
+        f" * converted with the terrain's height range of {comment_text(_num(plan.height_range_m))} m.",
+        " * A turbulence is T(P; FREQ, AMP, OCTAVES, PERSISTENCE, OFFSET) of turbulence.h;",
+        " * bump FREQ and AMP already include mimic and bumpiness. A limit with LOWER/UPPER is a",
+        " * smooth band (crossover); one with EDGE is a hard step (zero-width crossover). */",
+    ]
+    for lp, sym in zip(plan.layers, symbols):
+        m = sym.macro
+        if lp.is_root:
+            where = "the base surface: covers everywhere"
+        else:
+            parent = symbols[lp.parent]
+            where = f"child of layer {parent.index} \"{comment_text(parent.name)}\""
+        out += ["", f"/* Layer {lp.index} \"{comment_text(lp.name)}\" (identifier {sym.ident}): {where} */",
+                f"#define {m}_KA {_scalar_define(lp.ka)}",
+                f"#define {m}_KD {_scalar_define(lp.kd)}"]
+        for k in _used_colours(lp):
+            out.append(f"#define {m}_C{k + 1} {_triple('color', lp.colours_linear[k])}")
+        shared = _shared_colour_turbulence(lp)
+        if shared is None:
+            out.append("/* one colour: no colour noise */")
+        else:
+            out += _turbulence_defines(f"{m}_COLOUR", shared, f"layer {lp.name!r} colour noise")
+            for slot, t in enumerate(lp.colour_turbulence, start=1):
+                if t is not None:
+                    out.append(f"#define {m}_COLOUR_OFFSET{slot} {_triple('vector', t.offset)}")
+        if lp.bump is not None:
+            out.append(f"#define {m}_BUMP_SIZE {_scalar_define(lp.bump.distance_m)}")
+            out += _turbulence_defines(f"{m}_BUMP", lp.bump.turbulence, f"layer {lp.name!r} bump")
+            out.append(f"#define {m}_BUMP_OFFSET {_triple('vector', lp.bump.turbulence.offset)}")
+        for term in lp.mask_terms:
+            key = f"{m}_{_TERM_MACRO[term.kind]}"
+            if term.hard:
+                out.append(f"#define {key}_EDGE {_scalar_define(term.lower)}")
+            else:
+                out.append(f"#define {key}_LOWER {_scalar_define(term.lower)}")
+                out.append(f"#define {key}_UPPER {_scalar_define(term.upper)}")
+        if lp.crossover is not None:
+            out += _turbulence_defines(f"{m}_CROSS", lp.crossover, f"layer {lp.name!r} crossover noise")
+            out.append(f"#define {m}_CROSS_OFFSET {_triple('vector', lp.crossover.offset)}")
+    out += ["", f"#endif /* {g} */", ""]
+    return "\n".join(out)
+
+
+def _turbulence_h(feat, head) -> str:
+    g = _guard("turbulence.h")
+    out = head + [f"#ifndef {g}", f"#define {g} 1", ""]
+    if not feat.turbulence:
+        out += ["/* This scene uses no turbulence (one-colour layers, no bump, no crossover noise). */"]
+    else:
+        out += [
+            "/* T(P; f, a, n, p, o) = sum over i < n of a_i * |2 noise((P + o) f_i) - 1|",
+            " * with f_0 = f, a_0 = a, f_{i+1} = f_i / p, a_{i+1} = a_i p (spec 3.1), computed in",
+            " * float32 exactly as the plan's octave table. Aqsis's noise() returns [0, 1]; it is not",
+            " * Cycles' Perlin noise, so patterns differ from the Blender render (statistics agree).",
+            " * Pt is in \"shader\" space: the terrain's object space in metres. */",
+            "float rtc_turbulence(point Pt; float freq, amp, octaves, persistence; vector offset)",
+            "{",
+            "    point q = Pt + offset;",
+            "    float f = freq;",
+            "    float a = amp;",
+            "    float total = 0;",
+            "    float i;",
+            "    float nv;",
+            "    for (i = 0; i < octaves; i += 1) {",
+            "        nv = noise(q * f);",
+            "        total += a * abs(2 * nv - 1);",
+            "        f = f / persistence;",
+            "        a = a * persistence;",
+            "    }",
+            "    return total;",
+            "}",
+        ]
+    out += ["", f"#endif /* {g} */", ""]
+    return "\n".join(out)
+
+
+def _colour_h(plan, symbols, feat, head) -> str:
+    g = _guard("colour.h")
+    out = head + [f"#ifndef {g}", f"#define {g} 1", "", '#include "setting.h"',
+                  '#include "turbulence.h"', "",
+                  "/* Lit colour of one layer (spec 4.1): Ct (Ka ambient() + Kd diffuse(Nf)); the shader",
+                  " * multiplies by Oi once, after the layers are mixed (as Cycles mixes closures). */",
+                  "color rtc_lit(color Ct; normal Nf; float Ka, Kd)",
+                  "{",
+                  "    return Ct * (Ka * ambient() + Kd * diffuse(Nf));",
+                  "}"]
+    for lp, sym in zip(plan.layers, symbols):
+        if lp.constant_colour:
+            continue
+        m = sym.macro
+        t1, t2, t3 = lp.colour_turbulence
+        params = ["color c1"]
+        if t1 is not None:
+            params.append("color c2")
+        params.append("color c3")
+        if t2 is not None:
+            params.append("color c4")
+        out += ["", f"/* Layer {lp.index} \"{comment_text(lp.name)}\": four-colour mix (spec 4.1):",
+                " * Ct = mix(mix(c1, c2, ss(t1)), mix(c3, c4, ss(t2)), ss(t3)), ss = smoothstep(0, 1, .)",
+                " * (a mix between two equal colours is left out). */",
+                f"color rtc_colour_{sym.ident}(point Psh; " + "; ".join(params) + ")",
+                "{"]
+        if t1 is not None:
+            out.append(f"    float t1 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET1')};")
+        if t2 is not None:
+            out.append(f"    float t2 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET2')};")
+        out.append(f"    float t3 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET3')};")
+        c12 = "mix(c1, c2, smoothstep(0, 1, t1))" if t1 is not None else "c1"
+        c34 = "mix(c3, c4, smoothstep(0, 1, t2))" if t2 is not None else "c3"
+        out += [f"    color c12 = {c12};",
+                f"    color c34 = {c34};",
+                "    return mix(c12, c34, smoothstep(0, 1, t3));",
+                "}"]
+    out += ["", f"#endif /* {g} */", ""]
+    return "\n".join(out)
+
+
+def _bump_h(feat, head) -> str:
+    g = _guard("bump_mapping.h")
+    out = head + [f"#ifndef {g}", f"#define {g} 1", ""]
+    if not feat.bump:
+        out += ["/* No layer of this scene bumps: nothing here. */"]
+    else:
+        out += ['#include "turbulence.h"', "",
+                "/* Bumped normal (spec 4.2): P' = P + size * T(P) * N, Nf = calculatenormal(P'),",
+                " * kept on the side of Nup whatever the surface's orientation. Pcur: P in \"current\"",
+                " * space (the camera transform is rigid, so metres there are metres in the terrain's",
+                " * space); Psh: P in \"shader\" space, where the noise is evaluated; Nup: the unit",
+                " * geometric normal facing the viewer. */",
+                "normal rtc_bump(point Pcur, Psh; normal Nup;",
+                "                float size, freq, amp, octaves, persistence; vector offset)",
+                "{",
+                "    float tb = rtc_turbulence(Psh, freq, amp, octaves, persistence, offset);",
+                "    point Pb = Pcur + size * tb * Nup;",
+                "    normal Nb = normalize(calculatenormal(Pb));",
+                "    return Nb . Nup < 0 ? -Nb : Nb;",
+                "}"]
+    out += ["", f"#endif /* {g} */", ""]
+    return "\n".join(out)
+
+
+def _mask_params(lp: LayerPlan) -> list[str]:
+    params = []
+    if lp.crossover is not None:
+        params.append("point Psh")
+    quantities = {t.quantity for t in lp.mask_terms}
+    floats = [q for q in ("height", "slope") if q in quantities]
+    if floats:
+        params.append("float " + ", ".join(floats))
+    return params
+
+
+def _mask_args(lp: LayerPlan) -> list[str]:
+    args = []
+    if lp.crossover is not None:
+        args.append("Psh")
+    quantities = {t.quantity for t in lp.mask_terms}
+    args += [q for q in ("height", "slope") if q in quantities]
+    return args
+
+
+def _resolve_h(plan, symbols, feat, head) -> str:
+    g = _guard("resolve_function.h")
+    out = head + [f"#ifndef {g}", f"#define {g} 1", ""]
+    if not feat.masks:
+        out += ["/* No layer of this scene has a height or slope limit: every layer covers",
+                " * its parent fully, so nothing is resolved here. */"]
+    else:
+        out += ['#include "setting.h"']
+        if feat.crossover:
+            out.append('#include "turbulence.h"')
+        if feat.slope:
+            out += ["",
+                    "/* Slope in degrees (Deviation 1): degrees(acos(clamp(|n_up|, 0, 1))) of the unbumped",
+                    " * normal in \"shader\" space (the terrain's object space, z up). */",
+                    "float rtc_slope_degrees(normal Nsh)",
+                    "{",
+                    "    normal n = normalize(Nsh);",
+                    "    return degrees(acos(clamp(abs(zcomp(n)), 0, 1)));",
+                    "}"]
+        for lp, sym in zip(plan.layers, symbols):
+            if not lp.mask_terms:
+                continue
+            m = sym.macro
+            out += ["", f"/* Layer {lp.index} \"{comment_text(lp.name)}\": its own mask M_L (spec 4.3),",
+                    " * the product of its limits; a band lies inside the allowed range. height: metres",
+                    " * above the lowest sample; slope: degrees."
+                    + (" The crossover noise rn is added in each limit's own unit (Deviation 2). */"
+                       if lp.crossover is not None else " No crossover noise. */"),
+                    f"float rtc_mask_{sym.ident}(" + "; ".join(_mask_params(lp)) + ")",
+                    "{"]
+            rn = ""
+            if lp.crossover is not None:
+                out.append(f"    float rn = {_turbulence_call('Psh', m + '_CROSS', m + '_CROSS_OFFSET')};")
+                rn = " + rn"
+            names = []
+            for term in lp.mask_terms:
+                key = f"{m}_{_TERM_MACRO[term.kind]}"
+                var = "m_" + term.kind
+                if term.hard:
+                    expr = f"step({key}_EDGE{rn}, {term.quantity})"
+                else:
+                    expr = f"smoothstep({key}_LOWER{rn}, {key}_UPPER{rn}, {term.quantity})"
+                if not term.rising:
+                    expr = f"1 - {expr}"
+                out.append(f"    float {var} = {expr};")
+                names.append(var)
+            out += [f"    return {' * '.join(names)};", "}"]
+    out += ["", f"#endif /* {g} */", ""]
+    return "\n".join(out)
+
+
+def _shader_sl(plan, symbols, feat, params, head) -> str:
+    out = head + ['#include "setting.h"', '#include "turbulence.h"', '#include "colour.h"',
+                  '#include "bump_mapping.h"', '#include "resolve_function.h"', "",
+                  "/* The terrain's surface (spec 4): per layer in pre-order its colour, normal and lit",
+                  " * colour; result = mix(result, lit_L, M_eff) with M_eff = M_L times its ancestors'",
+                  " * masks (spec 4.4). Parameters: each layer's Ka, Kd and the colours it mixes, with",
+                  " * the setting.h values as defaults (the RIB passes the same values). */",
+                  f"surface {SHADER_NAME}("]
+    decls = [f"    {p.type} {p.name} = {p.rsl_default()}" for p in params]
+    out.append(";\n".join(decls))
+    out += [")", "{", "    point Psh = transform(\"shader\", P);"]
+    if feat.height:
+        out.append("    float height = zcomp(Psh);")
+    if feat.slope:
+        out.append("    float slope = rtc_slope_degrees(ntransform(\"shader\", N));")
+    if feat.bump:
+        out.append("    normal Nup = faceforward(normalize(Ng), I);")
+    if feat.plain_normal:
+        out.append("    normal Nf = faceforward(normalize(N), I);")
+    eff = {}
+    for lp, sym in zip(plan.layers, symbols):
+        i = sym.ident
+        m = sym.macro
+        if lp.is_root:
+            what = "the base"
+        else:
+            what = f"child of \"{comment_text(symbols[lp.parent].name)}\""
+        out += ["", f"    /* Layer {lp.index} \"{comment_text(lp.name)}\" ({what}) */"]
+        if not lp.is_root:
+            parent_eff = eff.get(lp.parent)
+            own = None
+            if lp.mask_terms:
+                own = f"rtc_mask_{i}(" + ", ".join(_mask_args(lp)) + ")"
+            if own is not None:
+                expr = own if parent_eff is None else f"{own} * {parent_eff}"
+                out.append(f"    float M_{i} = {expr};")
+                eff[lp.index] = f"M_{i}"
+            else:
+                eff[lp.index] = parent_eff
+        if lp.constant_colour:
+            colour = f"c1_{i}"
+        else:
+            t1, t2, _ = lp.colour_turbulence
+            args = [f"c1_{i}"] + ([f"c2_{i}"] if t1 is not None else []) + [f"c3_{i}"] \
+                + ([f"c4_{i}"] if t2 is not None else [])
+            out.append(f"    color Ct_{i} = rtc_colour_{i}(Psh, {', '.join(args)});")
+            colour = f"Ct_{i}"
+        if lp.bump is not None:
+            out.append(f"    normal Nf_{i} = rtc_bump(P, Psh, Nup, {m}_BUMP_SIZE, {m}_BUMP_FREQ, "
+                       f"{m}_BUMP_AMP, {m}_BUMP_OCTAVES, {m}_BUMP_PERSISTENCE, {m}_BUMP_OFFSET);")
+            normal = f"Nf_{i}"
+        else:
+            normal = "Nf"
+        lit = f"rtc_lit({colour}, {normal}, Ka_{i}, Kd_{i})"
+        if lp.is_root:
+            out.append(f"    color result = {lit};")
+        elif eff[lp.index] is None:
+            out.append(f"    result = {lit};  /* no limits here or above: covers its parent fully */")
+        else:
+            out.append(f"    result = mix(result, {lit}, {eff[lp.index]});")
+    out += ["", "    Oi = Os;", "    Ci = Oi * result;", "}", ""]
+    return "\n".join(out)
+
+
+def render_modules(plan: ScenePlan, *, scene_name: str, version: str, symbols=None) -> dict:
+    """All six module texts, ``{file name: text}``, in :data:`MODULE_FILES` order."""
+    symbols = symbols or layer_symbols(plan)
+    feat = _Features(plan)
+    params = shader_parameters(plan, symbols)
+
+    def head(name, role):
+        return _header(name, role, scene_name, version)
+
+    texts = {
+        "setting.h": _setting_h(plan, symbols, head("setting.h", "every layer's parameters")),
+        "turbulence.h": _turbulence_h(feat, head("turbulence.h", "the turbulence T of spec 3.1")),
+        "colour.h": _colour_h(plan, symbols, feat,
+                              head("colour.h", "each layer's colour from its four colours, and lighting")),
+        "bump_mapping.h": _bump_h(feat, head("bump_mapping.h", "perturbed normals from turbulence")),
+        "resolve_function.h": _resolve_h(plan, symbols, feat,
+                                         head("resolve_function.h",
+                                              "where each layer shows: height/slope limits, crossovers")),
+        "terrain_shader.sl": _shader_sl(plan, symbols, feat, params,
+                                        head("terrain_shader.sl", "the terrain's surface shader")),
+    }
+    return {name: texts[name] for name in MODULE_FILES}
