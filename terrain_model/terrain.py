@@ -22,35 +22,43 @@ def resolve_path(spec: TerrainSpec, source_dir: str | None) -> pathlib.Path:
 
 
 def decimate(heightmap: Heightmap, factor: int) -> tuple[Heightmap, float]:
-    """Keep every ``factor``-th sample (and the last row/column).
+    """Keep every ``factor``-th sample in each direction.
 
-    Returns the smaller map and the RMS height error (metres) of bilinearly
-    re-interpolating it at the original samples — what the decimation costs.
+    The grid stays uniform (spacing ``cell × factor``): trailing rows/columns
+    past the last multiple of ``factor`` are dropped (less than one new cell),
+    and a note says how many. Returns the smaller map and the RMS height
+    error (metres) of bilinearly re-interpolating it at the original samples
+    it spans — what the decimation costs.
     """
     if factor <= 1:
         return heightmap, 0.0
     h = heightmap.heights
-    rows = np.unique(np.r_[np.arange(0, h.shape[0], factor), h.shape[0] - 1])
-    cols = np.unique(np.r_[np.arange(0, h.shape[1], factor), h.shape[1] - 1])
+    rows = np.arange(0, h.shape[0], factor)
+    cols = np.arange(0, h.shape[1], factor)
+    if len(rows) < 2 or len(cols) < 2:
+        raise ValueError(f"terrain.decimate: {factor} leaves fewer than 2×2 samples of a "
+                         f"{h.shape[1]}×{h.shape[0]} map")
     small = h[np.ix_(rows, cols)]
-    # bilinear re-interpolation at every original sample
-    r = np.arange(h.shape[0], dtype=np.float64)
-    c = np.arange(h.shape[1], dtype=np.float64)
-    ri = np.clip(np.searchsorted(rows, r, side="right") - 1, 0, len(rows) - 2)
-    ci = np.clip(np.searchsorted(cols, c, side="right") - 1, 0, len(cols) - 2)
-    tr = ((r - rows[ri]) / (rows[ri + 1] - rows[ri]))[:, None]
-    tc = ((c - cols[ci]) / (cols[ci + 1] - cols[ci]))[None, :]
+    span = h[: rows[-1] + 1, : cols[-1] + 1].astype(np.float64)
+    # bilinear re-interpolation at every original sample the small map spans
+    r = np.arange(span.shape[0], dtype=np.float64) / factor
+    c = np.arange(span.shape[1], dtype=np.float64) / factor
+    ri = np.minimum(r.astype(int), len(rows) - 2)
+    ci = np.minimum(c.astype(int), len(cols) - 2)
+    tr = (r - ri)[:, None]
+    tc = (c - ci)[None, :]
     s = small.astype(np.float64)
-    a = s[np.ix_(ri, ci)]
-    b = s[np.ix_(ri, ci + 1)]
-    cc = s[np.ix_(ri + 1, ci)]
-    d = s[np.ix_(ri + 1, ci + 1)]
-    approx = (a * (1 - tc) + b * tc) * (1 - tr) + (cc * (1 - tc) + d * tc) * tr
-    rms = float(np.sqrt(np.mean((approx - h) ** 2)))
+    top = s[np.ix_(ri, ci)] * (1 - tc) + s[np.ix_(ri, ci + 1)] * tc
+    bottom = s[np.ix_(ri + 1, ci)] * (1 - tc) + s[np.ix_(ri + 1, ci + 1)] * tc
+    approx = top * (1 - tr) + bottom * tr
+    rms = float(np.sqrt(np.mean((approx - span) ** 2)))
+    notes = heightmap.notes + [f"decimated by {factor}: height RMS error {rms:.4g} m"]
+    dropped = (h.shape[0] - 1 - rows[-1], h.shape[1] - 1 - cols[-1])
+    if any(dropped):
+        notes.append(f"decimation dropped the last {dropped[0]} row(s) and {dropped[1]} column(s)")
     out = Heightmap(small, heightmap.cell_size_m * factor, heightmap.source, heightmap.format,
                     None if heightmap.nodata_mask is None
-                    else heightmap.nodata_mask[np.ix_(rows, cols)],
-                    heightmap.notes + [f"decimated by {factor}: height RMS error {rms:.4g} m"])
+                    else heightmap.nodata_mask[np.ix_(rows, cols)], notes)
     return out, rms
 
 
@@ -101,8 +109,12 @@ def lighting_for(scene: Scene) -> LightingSetup:
 
 
 def terrain_height_at(heightmap: Heightmap, x_m: float, y_m: float) -> float:
-    """Bilinear height (metres above the lowest sample) at map-centred (x, y)."""
-    h = heightmap.heights.astype(np.float64) - heightmap.min_m
+    """Bilinear height (metres above the lowest sample) at map-centred (x, y).
+
+    Outside the map the nearest edge is used. Reads only the four samples around
+    the point (plus the map's minimum).
+    """
+    h = heightmap.heights
     rows, cols = h.shape
     c = x_m / heightmap.cell_size_m + (cols - 1) / 2.0
     r = (rows - 1) / 2.0 - y_m / heightmap.cell_size_m
@@ -111,6 +123,7 @@ def terrain_height_at(heightmap: Heightmap, x_m: float, y_m: float) -> float:
     c0 = min(int(c), cols - 2)
     r0 = min(int(r), rows - 2)
     tc, tr = c - c0, r - r0
-    top = h[r0, c0] * (1 - tc) + h[r0, c0 + 1] * tc
-    bottom = h[r0 + 1, c0] * (1 - tc) + h[r0 + 1, c0 + 1] * tc
+    q = h[r0:r0 + 2, c0:c0 + 2].astype(np.float64) - heightmap.min_m
+    top = q[0, 0] * (1 - tc) + q[0, 1] * tc
+    bottom = q[1, 0] * (1 - tc) + q[1, 1] * tc
     return float(top * (1 - tr) + bottom * tr)
