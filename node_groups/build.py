@@ -1,0 +1,222 @@
+"""One call from a scene description to a renderable Blender scene.
+
+:func:`build_scene` reads → checks → creates (the glTF importer's order):
+
+1. check the scene (``validate_scene``), load or generate the heightmap at
+   full resolution and decimate it (``terrain.decimate``, which also measures
+   the RMS height error), compile the layer tree (``plan_for``) and the
+   lighting (``lighting_for``) — all numpy, no bpy. Every bad input fails
+   here, with the model's :class:`~..terrain_model.errors.RTCError`
+   subclasses, before Blender's data is touched;
+2. then create, in this order: the terrain material ("RTC Terrain",
+   ``shading="lit"``, ambient from the lighting), the terrain object ("RTC
+   Terrain"), camera, sun, world and render settings.
+
+If anything in step 2 raises, every datablock created since the build began
+is removed again (the pre-existing ones were only refilled in place), so a
+failed build leaves no half-built objects; the exception propagates.
+
+Rebuilding the same scene leaves exactly one RTC camera, sun, world, terrain
+object and material, and no orphaned RTC datablocks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import bpy
+
+from ..terrain_model.errors import SceneValidationError
+from ..terrain_model.heightmap import Heightmap
+from ..terrain_model.plan import ScenePlan
+from ..terrain_model.scene import Scene, validate_scene
+from ..terrain_model.terrain import decimate, lighting_for, load_terrain, plan_for
+from . import mesh as _mesh
+from .datablocks import PREFIX, is_rtc, remove_unused_rtc_groups, tag
+from .scene_setup import setup_camera, setup_render, setup_sun, setup_world
+
+__all__ = ["BuildResult", "build_scene", "load_scene_terrain", "purge_rtc_orphans",
+           "TERRAIN_NAME", "MATERIAL_NAME"]
+
+TERRAIN_NAME = "RTC Terrain"
+MATERIAL_NAME = "RTC Terrain"
+#: Above this many render-time faces (base quads × 4^levels) a build warns.
+RENDER_FACES_WARN = 64_000_000
+
+#: The bpy.data collections a build can add to (for clean-up after a failure).
+_COLLECTIONS = ("objects", "meshes", "materials", "node_groups", "lights", "cameras", "images",
+                "worlds", "textures")
+
+
+@dataclass
+class BuildResult:
+    """What :func:`build_scene` made."""
+
+    terrain: object
+    """bpy.types.Object "RTC Terrain"."""
+    material: object
+    """bpy.types.Material "RTC Terrain"."""
+    camera: object
+    sun: object
+    world: object
+    heightmap: Heightmap
+    """The (decimated) heightmap the mesh was built from."""
+    plan: ScenePlan
+    decimation_rms_m: float = 0.0
+    """RMS height error of the decimation (metres; 0 without)."""
+    warnings: list = field(default_factory=list)
+
+    @property
+    def terrain_object(self):
+        """Alias of :attr:`terrain`."""
+        return self.terrain
+
+
+def load_scene_terrain(scene: Scene) -> tuple[Heightmap, float]:
+    """The scene's heightmap, decimated as the scene asks, and the RMS error (metres)."""
+    t = scene.terrain
+    full = load_terrain(dataclasses.replace(scene, terrain=dataclasses.replace(t, decimate=1)))
+    return decimate(full, t.decimate)
+
+
+def _ids() -> dict:
+    return {name: {id_.as_pointer() for id_ in getattr(bpy.data, name)} for name in _COLLECTIONS}
+
+
+def _remove_new_ids(before: dict) -> None:
+    """Remove every datablock not in ``before`` (objects first, then their data)."""
+    for name in _COLLECTIONS:
+        coll = getattr(bpy.data, name)
+        for id_ in [i for i in coll if i.as_pointer() not in before[name]]:
+            try:
+                coll.remove(id_)
+            except (ReferenceError, RuntimeError):
+                pass
+
+
+def purge_rtc_orphans() -> list[str]:
+    """Remove RTC-tagged datablocks that nothing uses (repeats until stable); their names."""
+    removed = list(remove_unused_rtc_groups())
+    while True:
+        victims = []
+        for name in ("meshes", "materials", "lights", "cameras", "images", "worlds", "textures"):
+            coll = getattr(bpy.data, name)
+            victims += [(coll, i) for i in coll
+                        if is_rtc(i) and i.name.startswith(PREFIX) and i.users == 0
+                        and not i.use_fake_user]
+        if not victims:
+            break
+        for coll, i in victims:
+            removed.append(i.name)
+            coll.remove(i)
+        removed += remove_unused_rtc_groups()
+    return removed
+
+
+def _plan(scene: Scene, hm: Heightmap) -> ScenePlan:
+    try:
+        return plan_for(scene, hm)
+    except ValueError as exc:        # e.g. "layers[0].enabled: the base layer cannot be disabled"
+        where, _, reason = str(exc).partition(": ")
+        raise SceneValidationError(where if reason else "layers", "", reason or str(exc),
+                                   scene.source_dir) from None
+
+
+def _material(plan: ScenePlan, ambient_rgb, material_builder):
+    if material_builder is None:
+        from .material import build_terrain_material as material_builder
+    old = bpy.data.materials.get(MATERIAL_NAME)
+    mat = material_builder(plan, name=MATERIAL_NAME, ambient_rgb=ambient_rgb, shading="lit")
+    if old is not None and mat is not old:
+        # the builder made a new datablock: move every user over, drop the old one
+        old.user_remap(mat)
+        bpy.data.materials.remove(old)
+        mat.name = MATERIAL_NAME
+    tag(mat)
+    return mat
+
+
+def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None,
+                resolution: tuple | None = None, method: str = "vertices",
+                diffuse_bounces: int | None = None, material_builder=None) -> BuildResult:
+    """Build (or rebuild in place) the whole scene; see the module docstring.
+
+    Parameters
+    ----------
+    scene_spec : Scene
+        A scene, e.g. from ``scene_io.load_scene`` (relative heightmap paths
+        resolve against ``scene_spec.source_dir``).
+    bpy_scene : bpy.types.Scene, optional
+        Default: the context scene.
+    samples, resolution : optional
+        Override the image section (``resolution`` = (width, height) pixels).
+    method : {"vertices", "displace"}
+        Terrain mesh method (``mesh.build_terrain_object``).
+    diffuse_bounces : int, optional
+        Light path override (``scene_setup.setup_render``; default 1).
+    material_builder : callable, optional
+        Replaces ``material.build_terrain_material`` (same signature) — for tests.
+
+    Raises
+    ------
+    RTCError (``terrain_model.errors``)
+        Bad scene fields (``SceneValidationError``), unreadable or invalid
+        heightmaps (``HeightmapError``), bad generator parameters — raised
+        before anything is created.
+    """
+    # ---- read and check: numpy only -------------------------------------------------
+    validate_scene(scene_spec, scene_spec.source_dir)
+    if samples is not None and (isinstance(samples, bool) or int(samples) < 1):
+        raise SceneValidationError("samples", samples, "must be an integer ≥ 1")
+    if resolution is not None and (len(resolution) != 2 or min(int(v) for v in resolution) < 1):
+        raise SceneValidationError("resolution", resolution, "must be (width, height) ≥ 1")
+    hm, rms = load_scene_terrain(scene_spec)
+    _mesh._check_shape(hm)
+    plan = _plan(scene_spec, hm)
+    lighting = lighting_for(scene_spec)
+    ambient_rgb = tuple(float(v) for v in lighting.ambient)
+    warnings = list(dict.fromkeys([*hm.notes, *plan.warnings]))
+    t = scene_spec.terrain
+    render_faces = (hm.rows - 1) * (hm.cols - 1) * 4 ** t.subdivision_render
+    if render_faces > RENDER_FACES_WARN:
+        warnings.append(
+            f"terrain.subdivision_render: {t.subdivision_render} levels on a {hm.cols}×{hm.rows} "
+            f"map make {render_faces / 1e6:.0f} M faces at render time (several GB); "
+            "lower it or set terrain.decimate")
+    e = scene_spec.effects
+    for flag, what in ((e.sky.kind != "colour", "effects.sky.kind 'physical'"),
+                       (e.haze.enabled, "effects.haze"), (e.water.enabled, "effects.water")):
+        if flag:
+            warnings.append(f"{what} is not built by build_scene yet; rendering without it")
+
+    # ---- create: bpy ----------------------------------------------------------------
+    bpy_scene = bpy_scene if bpy_scene is not None else bpy.context.scene
+    before = _ids()
+    try:
+        material = _material(plan, ambient_rgb, material_builder)
+        terrain = _mesh.build_terrain_object(
+            hm, name=TERRAIN_NAME, collection=None if bpy.data.objects.get(TERRAIN_NAME)
+            else bpy_scene.collection, subdivision_viewport=t.subdivision_viewport,
+            subdivision_render=t.subdivision_render, method=method,
+            decimation=(t.decimate, rms))
+        if terrain.name not in bpy_scene.collection.all_objects:
+            bpy_scene.collection.objects.link(terrain)
+        _mesh.assign_material(terrain, material)
+        camera = setup_camera(scene_spec, hm, bpy_scene, terrain_object=terrain)
+        sun = setup_sun(scene_spec, bpy_scene, terrain_object=terrain, heightmap=hm)
+        world = setup_world(scene_spec, bpy_scene)
+        kw = {} if diffuse_bounces is None else {"diffuse_bounces": diffuse_bounces}
+        warnings += setup_render(scene_spec, bpy_scene, samples=samples, resolution=resolution, **kw)
+        bpy_scene["rtc_scene_name"] = scene_spec.name
+        bpy_scene["rtc_generated"] = True
+    except BaseException:
+        _remove_new_ids(before)
+        raise
+    purge_rtc_orphans()
+    if not math.isfinite(rms):
+        rms = 0.0
+    return BuildResult(terrain=terrain, material=material, camera=camera, sun=sun, world=world,
+                       heightmap=hm, plan=plan, decimation_rms_m=float(rms), warnings=warnings)
+

@@ -1,0 +1,417 @@
+"""Camera, sun, world and render settings of an RTC scene (spec §5), in Blender.
+
+Frames and units: the terrain object's own space is the model's — map centred
+on the origin, x east, y north, z up, metres, z = height above the lowest
+sample. The camera and the sun are placed in that frame and carried into the
+world by the terrain object's matrix (so moving, rotating or scaling the
+terrain moves the view with it). Compass angles (camera heading, sun
+azimuth) are degrees clockwise from north.
+
+Every datablock made here is named ``"RTC …"`` and tagged ``rtc_generated``;
+a rebuild reuses and refills the same datablocks (never ``.001`` copies).
+
+Render choices (:func:`setup_render`), all set explicitly because several
+defaults changed between Blender 4.2 and 5.0:
+
+* Cycles on the CPU; resolution and samples from the scene's image section
+  (or the caller's override); adaptive sampling exactly when the scene's
+  threshold is > 0; denoising with OpenImageDenoise when the scene asks for
+  it and the build has it; the scene's seed, not animated.
+* Colour: view transform **Standard** (look None, exposure 0, gamma 1, no
+  curves, display sRGB). Standard is the plain sRGB transfer function, so an
+  8-bit PNG holds exactly the sRGB encoding of the scene-linear result — the
+  colours the thesis's RenderMan pipeline wrote and that the numpy reference
+  predicts. (AgX/Filmic would tone-map them.) Dither is 0 so the PNG is
+  repeatable.
+* Light paths: the RTC model is local illumination — Ct·(Ka·ambient + Kd·diffuse)
+  — where the ambient term is an emission in the material and the world
+  lights nothing. So glossy, transmission, volume and transparent bounces are
+  0 and caustics are off; **one diffuse bounce** (``max_bounces`` 1) is kept
+  by default: sunlight reflected once off the terrain into its own shadows
+  and valleys, the physically based part of what RenderMan's ``ambient()``
+  stood in for, at little cost. Pass ``diffuse_bounces=0`` for the thesis's
+  strictly local lighting (what the numpy reference computes). No clamping,
+  no path guiding, no light-threshold culling: an unbiased estimate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import bpy
+from mathutils import Euler, Matrix, Vector
+
+from ..terrain_model.colour import srgb_to_linear
+from ..terrain_model.errors import RTCError
+from ..terrain_model.heightmap import Heightmap
+from ..terrain_model.terrain import sun_direction, terrain_height_at
+from .datablocks import is_rtc, tag
+
+__all__ = ["setup_camera", "setup_sun", "setup_world", "setup_render", "camera_matrix_local",
+           "CAMERA_NAME", "SUN_NAME", "WORLD_NAME", "DIFFUSE_BOUNCES"]
+
+CAMERA_NAME = "RTC Camera"
+SUN_NAME = "RTC Sun"
+WORLD_NAME = "RTC World"
+#: Default diffuse bounces (see the module docstring).
+DIFFUSE_BOUNCES = 1
+#: Near clip distance, metres (Cycles has no depth buffer, so a small value costs nothing).
+CLIP_START_M = 0.01
+
+
+class SetupError(RTCError):
+    """A datablock RTC wants to (re)use is taken by something else."""
+
+
+# ---------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------
+
+def _scene(bpy_scene):
+    return bpy_scene if bpy_scene is not None else bpy.context.scene
+
+
+def _terrain_matrix(terrain_object) -> Matrix:
+    return terrain_object.matrix_world.copy() if terrain_object is not None else Matrix.Identity(4)
+
+
+def _object_with_data(name: str, kind: str, new_data, bpy_scene):
+    """The object ``name`` of type ``kind`` (its data reused when RTC's), linked into the scene."""
+    obj = bpy.data.objects.get(name)
+    if obj is not None and obj.type != kind:
+        raise SetupError(f"an object named {name!r} exists and is a {obj.type.lower()}, not a "
+                         f"{kind.lower()} (rename or delete it)")
+    if obj is None:
+        data = bpy.data.cameras.get(name) if kind == "CAMERA" else bpy.data.lights.get(name)
+        if data is None or not is_rtc(data) or data.users:
+            data = new_data(name)
+        obj = bpy.data.objects.new(name, data)
+    data = obj.data
+    if not is_rtc(data) or data.users > 1:
+        old = data
+        data = new_data(name)
+        obj.data = data
+        if old.users == 0:
+            (bpy.data.cameras if kind == "CAMERA" else bpy.data.lights).remove(old)
+    if data.name != name:
+        data.name = name
+    tag(obj)
+    tag(data)
+    if obj.name not in bpy_scene.collection.all_objects:
+        bpy_scene.collection.objects.link(obj)
+    return obj
+
+
+# ---------------------------------------------------------------------------
+# camera
+# ---------------------------------------------------------------------------
+
+def camera_matrix_local(camera_spec, heightmap: Heightmap) -> Matrix:
+    """Camera-to-terrain matrix: position above the terrain, heading and pitch.
+
+    Position (x_m, y_m, terrain_height_at(x, y) + height_above_terrain_m).
+    Blender cameras look down their local −z with +y up; rotating by
+    90° + pitch about x makes pitch 0 look north (+y) and −90 straight down,
+    then −heading about z turns it clockwise (90 = east).
+    """
+    x, y = float(camera_spec.x_m), float(camera_spec.y_m)
+    z = terrain_height_at(heightmap, x, y) + float(camera_spec.height_above_terrain_m)
+    rot = Euler((math.radians(90.0 + camera_spec.pitch_deg), 0.0,
+                 math.radians(-camera_spec.heading_deg)), "XYZ").to_matrix().to_4x4()
+    return Matrix.Translation((x, y, z)) @ rot
+
+
+def _far_distance(heightmap: Heightmap, position: Vector) -> float:
+    """Largest distance (terrain-local metres) from ``position`` to the terrain's bounding box."""
+    ex, ey = heightmap.extent_m
+    corners = np.array([[sx * ex / 2, sy * ey / 2, z] for sx in (-1, 1) for sy in (-1, 1)
+                        for z in (0.0, heightmap.range_m)])
+    return float(np.max(np.linalg.norm(corners - np.asarray(position), axis=1)))
+
+
+def setup_camera(scene_spec, heightmap: Heightmap, bpy_scene=None, *, terrain_object=None,
+                 name: str = CAMERA_NAME):
+    """Place the scene's camera (``scene_spec.camera``) and make it the scene camera.
+
+    Parameters
+    ----------
+    scene_spec : Scene
+        Uses ``camera`` (x_m, y_m, height_above_terrain_m, heading_deg,
+        pitch_deg, fov_deg = horizontal field of view).
+    heightmap : Heightmap
+        The terrain the mesh was built from (its heights place the camera).
+    bpy_scene : bpy.types.Scene, optional
+        Default: the context scene.
+    terrain_object : bpy.types.Object, optional
+        The terrain; its world matrix carries the camera (identity if None).
+
+    Returns
+    -------
+    bpy.types.Object
+        "RTC Camera": perspective, ``sensor_fit='HORIZONTAL'``, ``angle`` =
+        the FOV, clip end beyond the farthest terrain corner.
+    """
+    bpy_scene = _scene(bpy_scene)
+    cam = scene_spec.camera
+    obj = _object_with_data(name, "CAMERA", bpy.data.cameras.new, bpy_scene)
+    data = obj.data
+    data.type = "PERSP"
+    data.lens_unit = "FOV"
+    data.sensor_fit = "HORIZONTAL"
+    data.sensor_width = 36.0
+    data.sensor_height = 24.0
+    data.angle = math.radians(cam.fov_deg)   # with HORIZONTAL fit: the horizontal angle
+    data.shift_x = 0.0
+    data.shift_y = 0.0
+    data.dof.use_dof = False
+    local = camera_matrix_local(cam, heightmap)
+    world = _terrain_matrix(terrain_object)
+    obj.matrix_world = world @ local
+    scale = max(world.to_scale()) if terrain_object is not None else 1.0
+    far = _far_distance(heightmap, local.to_translation()) * max(scale, 1e-6)
+    data.clip_start = CLIP_START_M
+    data.clip_end = max(far * 1.5 + 10.0, 100.0)
+    bpy_scene.camera = obj
+    return obj
+
+
+# ---------------------------------------------------------------------------
+# sun
+# ---------------------------------------------------------------------------
+
+def setup_sun(scene_spec, bpy_scene=None, *, terrain_object=None, heightmap: Heightmap | None = None,
+              name: str = SUN_NAME):
+    """The sun lamp "RTC Sun": light travels *from* ``sun_direction(azimuth, elevation)``.
+
+    Strength = ``sun.strength`` (W/m², Cycles sun irradiance), colour =
+    ``sun.colour`` converted from sRGB to linear, angle = ``sun.angle_deg``
+    (angular diameter). The lamp's −z axis points along −sun_direction in the
+    terrain's frame; its location (cosmetic for a sun) is on that line,
+    outside the map.
+    """
+    bpy_scene = _scene(bpy_scene)
+    s = scene_spec.sun
+    obj = _object_with_data(name, "LIGHT", lambda n: bpy.data.lights.new(n, "SUN"), bpy_scene)
+    light = obj.data
+    if light.type != "SUN":
+        light.type = "SUN"
+        light = obj.data
+    light.energy = float(s.strength)
+    light.color = tuple(float(c) for c in srgb_to_linear(s.colour))
+    light.angle = math.radians(s.angle_deg)
+    light.use_shadow = True
+    if hasattr(light, "cycles") and hasattr(light.cycles, "cast_shadow"):
+        light.cycles.cast_shadow = True
+    toward = Vector(tuple(float(v) for v in sun_direction(s.azimuth_deg, s.elevation_deg)))
+    rot = (-toward).to_track_quat("-Z", "Y").to_matrix().to_4x4()
+    reach = 100.0
+    if heightmap is not None:
+        ex, ey = heightmap.extent_m
+        reach = max(reach, 0.5 * math.hypot(ex, ey) + heightmap.range_m)
+    local = Matrix.Translation(toward * reach) @ rot
+    obj.matrix_world = _terrain_matrix(terrain_object) @ local
+    return obj
+
+
+# ---------------------------------------------------------------------------
+# world
+# ---------------------------------------------------------------------------
+
+def setup_world(scene_spec, bpy_scene=None, *, name: str = WORLD_NAME):
+    """The world "RTC World": background = ambient colour (linear) × strength.
+
+    Visible to camera rays only: the material adds the ambient term itself
+    (Ka·ambient·Ct emission per layer), so the world must not light the
+    terrain — diffuse, glossy, transmission and volume-scatter visibility
+    are off and the world is not sampled as a light.
+    """
+    bpy_scene = _scene(bpy_scene)
+    amb = scene_spec.ambient
+    world = bpy.data.worlds.get(name)
+    if world is None:
+        world = bpy.data.worlds.new(name)
+    tag(world)
+    if bpy.app.version < (5, 0, 0) and not world.use_nodes:
+        world.use_nodes = True       # always on (and deprecated) from 5.0
+    rgb = tuple(float(c) for c in srgb_to_linear(amb.colour))
+    tree = world.node_tree
+    tree.nodes.clear()
+    bg = tree.nodes.new("ShaderNodeBackground")
+    bg.name = "RTC Background"
+    bg.location = (0.0, 0.0)
+    bg.inputs["Color"].default_value = (*rgb, 1.0)
+    bg.inputs["Strength"].default_value = float(amb.strength)
+    out = tree.nodes.new("ShaderNodeOutputWorld")
+    out.name = "RTC World Output"
+    out.location = (250.0, 0.0)
+    if hasattr(out, "target"):
+        out.target = "ALL"
+    out.is_active_output = True
+    tree.links.new(bg.outputs["Background"], out.inputs["Surface"])
+    world.color = tuple(c * float(amb.strength) for c in rgb)   # viewport (Workbench/EEVEE) colour
+    # Assign first: Cycles' update callbacks of the settings below read context.scene.world.
+    bpy_scene.world = world
+
+    vis = getattr(world, "cycles_visibility", None)
+    if vis is not None:
+        for flag, value in (("camera", True), ("diffuse", False), ("glossy", False),
+                            ("transmission", False), ("scatter", False)):
+            if hasattr(vis, flag):
+                setattr(vis, flag, value)
+    wc = getattr(world, "cycles", None)
+    if wc is not None and hasattr(wc, "sampling_method"):
+        wc.sampling_method = "NONE"      # never sampled as a light (it lights nothing)
+    return world
+
+
+# ---------------------------------------------------------------------------
+# render settings
+# ---------------------------------------------------------------------------
+
+def _set(obj, attr, value) -> None:
+    """Set ``obj.attr`` when this Blender has it (4.2 – 5.0 differences)."""
+    if hasattr(obj, attr):
+        setattr(obj, attr, value)
+
+
+def _denoiser_available(cycles, wanted: str) -> bool:
+    try:
+        items = cycles.bl_rna.properties["denoiser"].enum_items
+        if any(i.identifier == wanted for i in items):
+            return True
+    except (KeyError, AttributeError):
+        pass
+    try:
+        import _cycles
+
+        return bool(getattr(_cycles, "with_openimagedenoise", False))
+    except ImportError:
+        return False
+
+
+def setup_render(scene_spec, bpy_scene=None, *, samples: int | None = None,
+                 resolution: tuple | None = None, diffuse_bounces: int = DIFFUSE_BOUNCES) -> list:
+    """Cycles settings for the scene (every one explicit; see the module docstring).
+
+    Parameters
+    ----------
+    scene_spec : Scene
+        Uses ``image`` (width, height, samples, seed, denoise, adaptive_threshold).
+    samples : int, optional
+        Overrides ``image.samples``.
+    resolution : (int, int), optional
+        (width, height) in pixels; overrides the image section.
+    diffuse_bounces : int
+        1 by default; 0 for strictly local lighting.
+
+    Returns
+    -------
+    list of str
+        Warnings (e.g. denoising asked for but not available).
+    """
+    bpy_scene = _scene(bpy_scene)
+    im = scene_spec.image
+    warnings = []
+    width, height = resolution if resolution is not None else (im.width, im.height)
+    spp = int(samples if samples is not None else im.samples)
+    if width < 1 or height < 1 or spp < 1:
+        raise ValueError(f"resolution {width}x{height} and samples {spp} must be ≥ 1")
+
+    r = bpy_scene.render
+    r.engine = "CYCLES"
+    r.resolution_x = int(width)
+    r.resolution_y = int(height)
+    r.resolution_percentage = 100
+    r.pixel_aspect_x = 1.0
+    r.pixel_aspect_y = 1.0
+    r.use_border = False
+    r.film_transparent = False
+    r.use_motion_blur = False
+    r.dither_intensity = 0.0
+    r.use_persistent_data = False
+    r.threads_mode = "AUTO"
+    _set(r, "use_compositing", False)
+    _set(r, "use_sequencer", False)
+    r.use_file_extension = True
+    r.use_overwrite = True
+    r.use_placeholder = False
+
+    c = bpy_scene.cycles
+    c.device = "CPU"
+    _set(c, "feature_set", "SUPPORTED")
+    _set(c, "shading_system", False)          # SVM, not OSL
+    c.samples = spp
+    c.use_adaptive_sampling = im.adaptive_threshold > 0
+    if im.adaptive_threshold > 0:
+        c.adaptive_threshold = float(im.adaptive_threshold)
+    c.adaptive_min_samples = 0
+    _set(c, "time_limit", 0.0)
+    c.seed = int(im.seed)
+    c.use_animated_seed = False
+    _set(c, "sample_offset", 0)
+    use_denoise = bool(im.denoise)
+    if use_denoise and not _denoiser_available(c, "OPENIMAGEDENOISE"):
+        warnings.append("image.denoise: OpenImageDenoise is not available in this build; "
+                        "rendering without denoising")
+        use_denoise = False
+    c.use_denoising = use_denoise
+    if use_denoise:
+        c.denoiser = "OPENIMAGEDENOISE"
+        _set(c, "denoising_input_passes", "RGB_ALBEDO_NORMAL")
+        _set(c, "denoising_prefilter", "ACCURATE")
+        _set(c, "denoising_quality", "HIGH")
+        _set(c, "denoising_use_gpu", False)
+    _set(c, "use_preview_denoising", False)
+
+    # light paths: what a diffuse terrain under a sun needs
+    db = int(diffuse_bounces)
+    c.max_bounces = db
+    c.diffuse_bounces = db
+    c.glossy_bounces = 0
+    c.transmission_bounces = 0
+    c.volume_bounces = 0
+    c.transparent_max_bounces = 0
+    _set(c, "min_light_bounces", 0)
+    _set(c, "min_transparent_bounces", 0)
+    c.caustics_reflective = False
+    c.caustics_refractive = False
+    c.blur_glossy = 0.0
+    c.sample_clamp_direct = 0.0
+    c.sample_clamp_indirect = 0.0
+    _set(c, "use_fast_gi", False)
+    _set(c, "ao_bounces", 0)
+    _set(c, "ao_bounces_render", 0)
+    _set(c, "use_guiding", False)
+    _set(c, "use_light_tree", True)
+    _set(c, "light_sampling_threshold", 0.0)
+    _set(c, "use_layer_samples", "USE")
+
+    # film and pixel filter
+    c.film_exposure = 1.0
+    c.pixel_filter_type = "BLACKMAN_HARRIS"
+    c.filter_width = 1.5
+    _set(c, "use_auto_tile", True)
+    _set(c, "tile_size", 2048)
+
+    # colour management: Standard sRGB (faithful colours)
+    vs = bpy_scene.view_settings
+    bpy_scene.display_settings.display_device = "sRGB"
+    vs.view_transform = "Standard"
+    vs.look = "None"
+    vs.exposure = 0.0
+    vs.gamma = 1.0
+    vs.use_curve_mapping = False
+    _set(vs, "use_white_balance", False)
+    bpy_scene.sequencer_colorspace_settings.name = "sRGB"
+
+    # output: 8-bit sRGB PNG
+    fmt = r.image_settings
+    _set(fmt, "media_type", "IMAGE")
+    fmt.file_format = "PNG"
+    fmt.color_mode = "RGB"
+    fmt.color_depth = "8"
+    fmt.compression = 15
+    _set(fmt, "color_management", "FOLLOW_SCENE")
+    return warnings

@@ -1,0 +1,298 @@
+"""Operators that compile the scene: build the terrain and its material, render an
+image, export RSL/RIB, and switch the coverage preview on and off.
+
+Building goes through ``node_groups.build.build_scene`` — the same function the
+command line (``rtc.py``) uses — so the sidebar and the CLI make the same
+datablocks. Rendering writes atomically: Cycles renders into a temporary file
+in the target folder, which is renamed over the target only when the render
+succeeded (an existing file is replaced only with Overwrite).
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+
+import bpy
+from bpy.props import StringProperty
+
+from ..terrain_model.errors import RTCError
+from .properties import _BLEND_RELATIVE
+from .operators_terrain import absolute, model_scene, settings
+
+_EXT_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF", ".tiff": "TIFF",
+                ".exr": "OPEN_EXR", ".bmp": "BMP"}
+
+
+def _scene_poll(cls, context, what):
+    scene = getattr(context, "scene", None)
+    if scene is None:
+        cls.poll_message_set("No scene")
+        return False
+    if not len(scene.rtc.layers):
+        cls.poll_message_set(f"The scene has no RTC settings yet: press New Scene before {what}")
+        return False
+    if context.mode != "OBJECT":
+        cls.poll_message_set(f"Switch to Object Mode before {what}")
+        return False
+    return True
+
+
+def build(context, *, samples=None, resolution=None):
+    """Build the RTC scene (terrain, material, camera, sun, world, render settings).
+
+    Returns the BuildResult; raises RTCError. Objects/meshes created by a
+    failing build are removed again.
+    """
+    from ..node_groups.build import build_scene
+    from .operators_terrain import datablock_guard
+
+    props = settings(context)
+    spec = model_scene(props)
+    from ..terrain_model.scene import validate_scene
+
+    validate_scene(spec)
+    with datablock_guard():
+        result = build_scene(spec, context.scene, samples=samples, resolution=resolution)
+    obj = _terrain_of(result)
+    if obj is not None:
+        props.terrain_object = obj
+    from . import preview_overlay
+
+    preview_overlay.on_terrain_rebuilt(context)
+    return result
+
+
+def _terrain_of(result):
+    obj = getattr(result, "terrain_object", None)
+    return obj if obj is not None else getattr(result, "terrain", None)
+
+
+def _report_warnings(op, result):
+    for w in getattr(result, "warnings", ()) or ():
+        op.report({"WARNING"}, str(w))
+
+
+class RTC_OT_build_terrain(bpy.types.Operator):
+    """Build (or update in place) the terrain, its material, the camera, sun and world from the RTC settings"""
+
+    bl_idname = "rtc.build_terrain"
+    bl_label = "Build / Update Material"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return _scene_poll(cls, context, "building")
+
+    def execute(self, context):
+        try:
+            result = build(context)
+        except RTCError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        _report_warnings(self, result)
+        obj = _terrain_of(result)
+        mat = getattr(result, "material", None)
+        self.report({"INFO"}, f"Built {obj.name if obj else 'terrain'!r} with material "
+                              f"{mat.name if mat else '-'!r}")
+        return {"FINISHED"}
+
+
+def _temp_and_commit():
+    """The CLI's temporary-name and commit helpers (``batch.py``), or local equivalents."""
+    try:
+        from .batch import commit, temp_path
+        return temp_path, commit
+    except ImportError:  # pragma: no cover - batch.py ships with the add-on
+        def temp_path(path):
+            return path.with_name(f".{path.stem}.{os.getpid()}.rtc-tmp{path.suffix}")
+
+        def commit(tmp, path, overwrite):
+            if not tmp.is_file() or tmp.stat().st_size == 0:
+                raise RuntimeError(f"{path}: nothing was written")
+            os.replace(tmp, path)
+        return temp_path, commit
+
+
+def render_to_file(context, path: pathlib.Path, overwrite: bool) -> pathlib.Path:
+    """Render the context scene with Cycles into ``path`` atomically (as ``rtc render`` does).
+
+    The render goes to a hidden temporary file beside ``path`` (``batch.temp_path``)
+    which is moved over ``path`` only once complete (``batch.commit``); the
+    scene's output settings are put back afterwards.
+    """
+    ext = path.suffix.lower()
+    fmt = _EXT_FORMATS.get(ext)
+    if fmt is None:
+        raise RTCError(f"{path}: unsupported image extension {ext!r} "
+                       f"(use one of {', '.join(sorted(_EXT_FORMATS))})")
+    if path.is_dir():
+        raise RTCError(f"{path}: is a folder")
+    if path.exists() and not overwrite:
+        raise RTCError(f"{path}: exists already (tick Overwrite to replace it)")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RTCError(f"{path}: cannot create its folder: {exc.strerror or exc}") from None
+    temp_path, commit = _temp_and_commit()
+    tmp = temp_path(path)
+    scene = context.scene
+    r = scene.render
+    saved = (r.filepath, r.use_file_extension, r.image_settings.file_format)
+    try:
+        r.filepath = str(tmp)
+        r.use_file_extension = False
+        r.image_settings.file_format = fmt
+        status = bpy.ops.render.render(write_still=True, scene=scene.name)
+        if "FINISHED" not in status or not tmp.is_file():
+            raise RTCError(f"{path}: the render did not complete ({', '.join(sorted(status))})")
+        try:
+            commit(tmp, path, overwrite)
+        except Exception as exc:  # batch.UsageError / RuntimeError: one message
+            raise RTCError(str(exc)) from None
+    finally:
+        r.filepath, r.use_file_extension = saved[0], saved[1]
+        try:
+            r.image_settings.file_format = saved[2]
+        except TypeError:
+            pass
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+    return path
+
+
+class RTC_OT_render_image(bpy.types.Operator):
+    """Build the scene and render it with Cycles into the output file"""
+
+    bl_idname = "rtc.render_image"
+    bl_label = "Render Image"
+    bl_options = {"REGISTER", "UNDO"}     # it builds the scene first
+
+    filepath: StringProperty(name="Output", subtype="FILE_PATH",
+                             options={"SKIP_SAVE"} | _BLEND_RELATIVE,
+                             description="Image file (default: the RTC output setting)")
+
+    @classmethod
+    def poll(cls, context):
+        if not _scene_poll(cls, context, "rendering"):
+            return False
+        if not (context.scene.rtc.render_filepath or "").strip():
+            cls.poll_message_set("Set an output file first")
+            return False
+        return True
+
+    def execute(self, context):
+        props = context.scene.rtc
+        raw = self.filepath or props.render_filepath
+        if raw.startswith("//") and not bpy.data.filepath:
+            self.report({"ERROR"}, f"The output {raw!r} is relative to the .blend file, which is "
+                                   "not saved yet: save it or choose an absolute path")
+            return {"CANCELLED"}
+        path = pathlib.Path(absolute(raw))
+        try:
+            result = build(context)
+            _report_warnings(self, result)
+            render_to_file(context, path, props.render_overwrite)
+        except (RTCError, OSError) as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Rendered {path}")
+        return {"FINISHED"}
+
+
+class RTC_OT_export_rsl(bpy.types.Operator):
+    """Export the scene as RenderMan shading-language modules and a RIB scene (for Aqsis)"""
+
+    bl_idname = "rtc.export_rsl"
+    bl_label = "Export RSL/RIB"
+    bl_options = {"REGISTER"}
+
+    directory: StringProperty(name="Folder", subtype="DIR_PATH",
+                              options={"SKIP_SAVE"} | _BLEND_RELATIVE,
+                              description="Export folder (default: the RTC export setting)")
+
+    @classmethod
+    def poll(cls, context):
+        scene = getattr(context, "scene", None)
+        if scene is None or not len(scene.rtc.layers):
+            cls.poll_message_set("The scene has no RTC settings yet: press New Scene first")
+            return False
+        if not (scene.rtc.export_dir or "").strip():
+            cls.poll_message_set("Set an export folder first")
+            return False
+        return True
+
+    def execute(self, context):
+        try:
+            from ..rsl_export import export_scene
+        except ImportError as err:
+            self.report({"ERROR"}, f"The RSL exporter is not available: {err}")
+            return {"CANCELLED"}
+        props = context.scene.rtc
+        raw = self.directory or props.export_dir
+        if raw.startswith("//") and not bpy.data.filepath:
+            self.report({"ERROR"}, f"The folder {raw!r} is relative to the .blend file, which is "
+                                   "not saved yet: save it or choose an absolute folder")
+            return {"CANCELLED"}
+        out = pathlib.Path(absolute(raw))
+        try:
+            files = export_scene(model_scene(props), out, overwrite=props.export_overwrite)
+        except (RTCError, OSError) as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Exported {len(files)} files into {out}")
+        return {"FINISHED"}
+
+
+class RTC_OT_toggle_coverage_preview(bpy.types.Operator):
+    """Show where the selected layer covers the terrain: red where fully, orange in its crossover band"""
+
+    bl_idname = "rtc.toggle_coverage_preview"
+    bl_label = "Coverage Preview"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        scene = getattr(context, "scene", None)
+        if scene is None:
+            cls.poll_message_set("No scene")
+            return False
+        if scene.rtc.coverage_preview:
+            return True
+        if not len(scene.rtc.layers):
+            cls.poll_message_set("The scene has no RTC settings yet: press New Scene first")
+            return False
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode for the coverage preview")
+            return False
+        from .preview_overlay import terrain_object
+
+        if terrain_object(context) is None:
+            cls.poll_message_set("No terrain object: build, generate or import a terrain first")
+            return False
+        return True
+
+    def execute(self, context):
+        from . import preview_overlay
+
+        try:
+            if context.scene.rtc.coverage_preview:
+                preview_overlay.disable(context)
+            else:
+                preview_overlay.enable(context)
+        except (preview_overlay.PreviewError, RTCError, ValueError) as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
+classes = (
+    RTC_OT_build_terrain,
+    RTC_OT_render_image,
+    RTC_OT_export_rsl,
+    RTC_OT_toggle_coverage_preview,
+)
+
+__all__ = ["classes", "build", "render_to_file"]

@@ -1,0 +1,462 @@
+"""Operators for the scene file and the terrain: new/load/save scene, import a
+heightmap, generate one.
+
+Read → check → create (glTF's pipeline): a heightmap is loaded and validated
+by the model first (``terrain_model.terrain.load_terrain``); only then is the
+mesh built (``node_groups.mesh.build_terrain_object``) and ``scene.rtc``
+changed. A model error (:class:`RTCError`) is reported with
+``self.report({'ERROR'}, ...)`` and the operator returns ``{'CANCELLED'}``
+leaving the file as it was — objects or meshes created before a failure are
+removed again.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import random
+
+import bpy
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
+                       FloatVectorProperty, IntProperty, StringProperty)
+from bpy_extras.io_utils import ExportHelper, ImportHelper
+
+from ..terrain_model.errors import RTCError
+from ..terrain_model.heightmap_io import FORMATS, detect_format
+from ..terrain_model.scene import Scene, TerrainSpec
+from . import convert
+
+#: Name of the terrain object (and mesh) the add-on builds.
+TERRAIN_NAME = "RTC Terrain"
+
+HEIGHTMAP_GLOB = "*.raw;*.r8;*.r16;*.hgt;*.ter;*.png;*.tif;*.tiff;*.exr"
+HEIGHTMAP_EXTENSIONS = ".raw;.r8;.r16;.hgt;.ter;.png;.tif;.tiff;.exr"
+
+
+# --------------------------------------------------------------------------
+# Shared helpers
+# --------------------------------------------------------------------------
+
+
+def settings(context):
+    """``scene.rtc``, filled with the model's default scene the first time."""
+    props = context.scene.rtc
+    convert.ensure_initialised(props)
+    return props
+
+
+def absolute(path: str, base: str | None = None) -> str:
+    """A usable filesystem path: Blender's ``//`` (relative to the .blend) or
+    relative to ``base`` (the scene file's folder)."""
+    if not path:
+        return path
+    if path.startswith("//"):
+        return os.path.normpath(bpy.path.abspath(path))
+    p = pathlib.Path(path)
+    if not p.is_absolute() and base:
+        p = pathlib.Path(base) / p
+    return os.path.normpath(str(p))
+
+
+def model_scene(props) -> Scene:
+    """The model scene ``props`` holds, with a ``//`` terrain path made absolute."""
+    scene = convert.props_to_scene(props)
+    convert.strip_ui(scene.root)
+    path = scene.terrain.path
+    if path and path.startswith("//"):
+        scene.terrain.path = absolute(path)
+    return scene
+
+
+def _ids(collection):
+    return {x.session_uid for x in collection}
+
+
+class datablock_guard:
+    """Remove objects and meshes created inside the block if it raises."""
+
+    def __enter__(self):
+        self.objects = _ids(bpy.data.objects)
+        self.meshes = _ids(bpy.data.meshes)
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            return False
+        for obj in [o for o in bpy.data.objects if o.session_uid not in self.objects]:
+            bpy.data.objects.remove(obj)
+        for mesh in [m for m in bpy.data.meshes if m.session_uid not in self.meshes]:
+            bpy.data.meshes.remove(mesh)
+        return False
+
+
+def build_mesh(context, heightmap, props, decimation=(1, 0.0)):
+    """Build (or refill) the terrain object for ``heightmap`` and select it."""
+    from ..node_groups.mesh import build_terrain_object
+
+    t = props.terrain
+    with datablock_guard():
+        obj = build_terrain_object(heightmap, name=TERRAIN_NAME, collection=context.scene.collection,
+                                   subdivision_viewport=t.subdivision_viewport,
+                                   subdivision_render=t.subdivision_render, decimation=decimation)
+    props.terrain_object = obj
+    from . import preview_overlay
+
+    preview_overlay.on_terrain_rebuilt(context)
+    return obj
+
+
+def _decimate_rms(heightmap) -> tuple:
+    import re
+
+    for note in heightmap.notes:
+        m = re.match(r"decimated by (\d+): height RMS error ([0-9.eE+-]+) m", note)
+        if m:
+            return int(m.group(1)), float(m.group(2))
+    return 1, 0.0
+
+
+# --------------------------------------------------------------------------
+# Scene files
+# --------------------------------------------------------------------------
+
+
+class RTC_OT_new_scene(bpy.types.Operator):
+    """Replace the RTC settings by the default scene (generated terrain, one base layer)"""
+
+    bl_idname = "rtc.new_scene"
+    bl_label = "New RTC Scene"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if getattr(context, "scene", None) is None:
+            cls.poll_message_set("No scene")
+            return False
+        return True
+
+    def invoke(self, context, event):
+        if len(context.scene.rtc.layers) > 1:
+            return context.window_manager.invoke_confirm(self, event)
+        return self.execute(context)
+
+    def execute(self, context):
+        convert.scene_to_props(Scene(), context.scene.rtc)
+        from . import preview_overlay
+
+        preview_overlay.on_settings_changed(context)
+        return {"FINISHED"}
+
+
+class RTC_OT_load_scene(bpy.types.Operator, ImportHelper):
+    """Load an RTC scene file (.toml) into the RTC settings"""
+
+    bl_idname = "rtc.load_scene"
+    bl_label = "Load RTC Scene"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".toml"
+    filter_glob: StringProperty(default="*.toml", options={"HIDDEN"})
+
+    @classmethod
+    def poll(cls, context):
+        if getattr(context, "scene", None) is None:
+            cls.poll_message_set("No scene")
+            return False
+        return True
+
+    def execute(self, context):
+        from ..terrain_model.scene_io import load_scene
+
+        try:
+            scene = load_scene(self.filepath)
+        except RTCError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        convert.scene_to_props(scene, context.scene.rtc)
+        from . import preview_overlay
+
+        preview_overlay.on_settings_changed(context)
+        self.report({"INFO"}, f"Loaded {scene.name!r} from {self.filepath}")
+        return {"FINISHED"}
+
+
+def relocate_terrain_path(scene: Scene, new_dir: str) -> None:
+    """Make a relative terrain path relative to ``new_dir`` (where the file is saved)."""
+    path = scene.terrain.path
+    if not path:
+        return
+    full = absolute(path, scene.source_dir)
+    if not os.path.isabs(full):
+        return
+    try:
+        scene.terrain.path = pathlib.Path(os.path.relpath(full, new_dir)).as_posix()
+    except ValueError:      # another drive (Windows)
+        scene.terrain.path = full
+
+
+class RTC_OT_save_scene(bpy.types.Operator, ExportHelper):
+    """Save the RTC settings as a scene file (.toml); an existing file is replaced only with Overwrite"""
+
+    bl_idname = "rtc.save_scene"
+    bl_label = "Save RTC Scene"
+    bl_options = {"REGISTER"}
+
+    filename_ext = ".toml"
+    filter_glob: StringProperty(default="*.toml", options={"HIDDEN"})
+    overwrite: BoolProperty(name="Overwrite", description="Replace an existing file",
+                            default=False, options={"SKIP_SAVE"})
+
+    @classmethod
+    def poll(cls, context):
+        scene = getattr(context, "scene", None)
+        if scene is None or not len(scene.rtc.layers):
+            cls.poll_message_set("The scene has no RTC settings yet: press New Scene first")
+            return False
+        return True
+
+    def invoke(self, context, event):
+        if not self.filepath:
+            name = bpy.path.clean_name(context.scene.rtc.name or "scene") or "scene"
+            self.filepath = name + self.filename_ext
+        return super().invoke(context, event)
+
+    def execute(self, context):
+        from ..terrain_model.scene_io import save_scene
+
+        path = pathlib.Path(absolute(self.filepath))
+        if path.suffix.lower() != ".toml":
+            path = path.with_suffix(".toml")
+        if path.exists() and not self.overwrite:
+            self.report({"ERROR"}, f"{path} exists already: tick Overwrite to replace it")
+            return {"CANCELLED"}
+        try:
+            scene = model_scene(context.scene.rtc)
+            relocate_terrain_path(scene, str(path.parent))
+            save_scene(scene, path, overwrite=self.overwrite)
+        except (RTCError, OSError) as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Saved {path}")
+        return {"FINISHED"}
+
+
+# --------------------------------------------------------------------------
+# Heightmaps
+# --------------------------------------------------------------------------
+
+
+_FORMAT_ITEMS = [("AUTO", "Auto", "From the file extension")] + [
+    (f, label, "") for f, label in zip(FORMATS, ("RAW 8-bit", "RAW 16-bit", "SRTM .hgt",
+                                                 "Terragen .ter", "Image (PNG/TIFF/EXR)"))]
+
+
+class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
+    """Import a heightmap (RAW, SRTM .hgt, Terragen .ter, PNG/TIFF/EXR) as the RTC terrain"""
+
+    bl_idname = "rtc.import_heightmap"
+    bl_label = "Import Heightmap (RTC)"
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
+
+    filter_glob: StringProperty(default=HEIGHTMAP_GLOB, options={"HIDDEN"})
+    directory: StringProperty(subtype="DIR_PATH", options={"SKIP_SAVE", "HIDDEN"})
+    files: CollectionProperty(type=bpy.types.OperatorFileListElement,
+                              options={"SKIP_SAVE", "HIDDEN"})
+
+    format: EnumProperty(name="Format", items=_FORMAT_ITEMS, default="AUTO")
+    bits: EnumProperty(name="Bits", description="Sample size of a .raw file",
+                       items=[("AUTO", "Auto", "8-bit for .raw/.r8, 16-bit for .r16"),
+                              ("8", "8-bit", ""), ("16", "16-bit", "")], default="AUTO")
+    width: IntProperty(name="Width", description="Samples a row of a RAW file (0 = square)",
+                       default=0, min=0, max=1 << 20)
+    byte_order: EnumProperty(name="Byte Order", description="16-bit RAW only",
+                             items=[("little", "Little-Endian", ""), ("big", "Big-Endian", "")],
+                             default="little")
+    flip_ns: BoolProperty(name="Flip N/S",
+                          description="Swap north and south (Terragen's RAW orientation)",
+                          default=False)
+    height_scale: FloatProperty(name="Height Scale", description="metres = native × scale",
+                                default=1.0, min=1e-9, soft_max=100.0, precision=4)
+    use_cell_size: BoolProperty(name="Set Cell Size",
+                                description="Set the horizontal spacing (else the format's own)",
+                                default=False)
+    cell_size_m: FloatProperty(name="Cell Size", description="Horizontal spacing, metres",
+                               default=1.0, min=1e-9, soft_max=100.0, precision=3)
+    use_elevation_range: BoolProperty(name="Elevation Range",
+                                      description="Map the integer range linearly to lo..hi metres",
+                                      default=False)
+    elevation_range_m: FloatVectorProperty(name="Range", size=2, default=(0.0, 100.0), precision=3)
+    nodata: EnumProperty(name="No-Data",
+                         items=[("fill", "Fill", "Fill no-data samples from their neighbours"),
+                                ("reject", "Reject", "Refuse a map with no-data samples")],
+                         default="fill")
+    decimate: IntProperty(name="Decimate", description="Keep every n-th sample (1 = all)",
+                          default=1, min=1, max=1024, soft_max=16)
+
+    @classmethod
+    def poll(cls, context):
+        if getattr(context, "scene", None) is None:
+            cls.poll_message_set("No scene")
+            return False
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode to import a terrain")
+            return False
+        return True
+
+    def invoke(self, context, event):
+        if self.properties.is_property_set("filepath") and self.filepath:
+            if hasattr(self, "invoke_popup"):           # drag and drop (4.2+)
+                return self.invoke_popup(context)
+            return context.window_manager.invoke_props_dialog(self)
+        return super().invoke(context, event)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.prop(self, "format")
+        col = layout.column(heading="RAW")
+        col.prop(self, "bits")
+        col.prop(self, "width")
+        col.prop(self, "byte_order")
+        layout.prop(self, "flip_ns")
+        layout.prop(self, "height_scale")
+        row = layout.row(heading="Cell Size")
+        row.prop(self, "use_cell_size", text="")
+        sub = row.row()
+        sub.active = self.use_cell_size
+        sub.prop(self, "cell_size_m", text="")
+        row = layout.row(heading="Elevation Range")
+        row.prop(self, "use_elevation_range", text="")
+        sub = row.row()
+        sub.active = self.use_elevation_range
+        sub.prop(self, "elevation_range_m", text="")
+        layout.prop(self, "nodata")
+        layout.prop(self, "decimate")
+
+    def _path(self) -> str:
+        if self.files and self.directory and self.files[0].name:
+            return os.path.join(self.directory, self.files[0].name)
+        return self.filepath
+
+    def terrain_spec(self, props) -> TerrainSpec:
+        path = absolute(self._path())
+        fmt = None if self.format == "AUTO" else self.format
+        if fmt is None and self.bits != "AUTO":
+            fmt = detect_format(path, bits=int(self.bits))
+            if fmt == detect_format(path):
+                fmt = None
+        t = props.terrain
+        return TerrainSpec(
+            path=path, format=fmt, generator=None,
+            cell_size_m=float(self.cell_size_m) if self.use_cell_size else None,
+            height_scale=float(self.height_scale),
+            elevation_range_m=(tuple(float(v) for v in self.elevation_range_m)
+                               if self.use_elevation_range else None),
+            raw_width=int(self.width) if self.width > 0 else None,
+            byte_order=self.byte_order, flip_ns=bool(self.flip_ns), nodata=self.nodata,
+            subdivision_viewport=int(t.subdivision_viewport),
+            subdivision_render=int(t.subdivision_render), decimate=int(self.decimate))
+
+    def execute(self, context):
+        from ..terrain_model.terrain import load_terrain
+
+        props = settings(context)
+        if not self._path():
+            self.report({"ERROR"}, "No heightmap file chosen")
+            return {"CANCELLED"}
+        try:
+            spec = self.terrain_spec(props)
+            heightmap = load_terrain(Scene(terrain=spec))
+            obj = build_mesh(context, heightmap, props, _decimate_rms(heightmap))
+        except RTCError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        store_terrain_spec(props, spec)
+        for note in heightmap.notes:
+            self.report({"INFO"}, note)
+        self.report({"INFO"}, f"Imported {heightmap.cols}×{heightmap.rows} samples from "
+                              f"{spec.path} as {obj.name!r}")
+        return {"FINISHED"}
+
+
+def store_terrain_spec(props, spec: TerrainSpec) -> None:
+    """Put an imported terrain section into ``props.terrain`` (the generator's settings stay)."""
+    convert.terrain_to_props(spec, props.terrain, keep_generator=True)
+    props.source_dir = ""
+
+
+class RTC_OT_generate_terrain(bpy.types.Operator):
+    """Generate a heightmap with the chosen generator and build it as the RTC terrain"""
+
+    bl_idname = "rtc.generate_terrain"
+    bl_label = "Generate Terrain"
+    bl_options = {"REGISTER", "UNDO"}
+
+    new_seed: BoolProperty(name="New Seed", description="Pick a random seed first",
+                           default=False, options={"SKIP_SAVE"})
+
+    @classmethod
+    def poll(cls, context):
+        if getattr(context, "scene", None) is None:
+            cls.poll_message_set("No scene")
+            return False
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode to generate a terrain")
+            return False
+        return True
+
+    def execute(self, context):
+        from ..terrain_model.terrain import load_terrain
+
+        props = settings(context)
+        t = props.terrain
+        if self.new_seed:
+            t.generator.seed = random.randrange(0, 2**31 - 1)
+        try:
+            scene = model_scene(props)
+            scene.terrain.path = None
+            scene.terrain.format = None
+            scene.terrain.generator = convert.generator_spec(t.generator)
+            heightmap = load_terrain(scene)
+            obj = build_mesh(context, heightmap, props, _decimate_rms(heightmap))
+        except RTCError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        t.path = ""
+        t.format = "AUTO"
+        t.use_generator = True
+        for note in heightmap.notes:
+            self.report({"INFO"}, note)
+        self.report({"INFO"}, f"Generated {heightmap.cols}×{heightmap.rows} samples "
+                              f"({t.generator.kind}, seed {t.generator.seed}) as {obj.name!r}")
+        return {"FINISHED"}
+
+
+class RTC_OT_reset_generator_params(bpy.types.Operator):
+    """Reset the generator's parameters to their defaults"""
+
+    bl_idname = "rtc.reset_generator_params"
+    bl_label = "Reset Generator Parameters"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if getattr(context, "scene", None) is None:
+            cls.poll_message_set("No scene")
+            return False
+        return True
+
+    def execute(self, context):
+        convert.reset_generator_params(context.scene.rtc.terrain.generator)
+        return {"FINISHED"}
+
+
+classes = (
+    RTC_OT_new_scene,
+    RTC_OT_load_scene,
+    RTC_OT_save_scene,
+    RTC_OT_import_heightmap,
+    RTC_OT_generate_terrain,
+    RTC_OT_reset_generator_params,
+)

@@ -1,0 +1,358 @@
+"""Live coverage preview (spec §4.5) in the 3D viewport.
+
+While it is on, the terrain mesh carries a point-domain ``FLOAT_COLOR``
+attribute :data:`ATTRIBUTE` holding, per vertex, the model's preview colours
+(``terrain_model.preview.coverage_overlay``): red where the selected layer's
+effective mask is 1, orange where it is strictly between 0 and 1, light grey
+elsewhere; the 3D views show it as Solid › Attribute, shaded by the viewport's
+own lighting, so the terrain's shape stays visible.
+
+Updates: a change of a condition, of the crossover noise or of the selection
+recomputes the mask (property ``update`` callbacks, ``properties.py``). The
+terrain's points, normals, heights and slopes and the crossover turbulence are
+kept in a :class:`~..terrain_model.preview.CoverageCache`; each limit's factor
+and each layer's own mask are memoised by their compiled band edges, so moving
+one limit re-runs only that limit's smoothstep, the products and one
+``foreach_set`` of the colours
+(``benchmarks/bench_preview.py`` measures it at 1025²).
+
+Switching it off removes the attribute and puts back every setting it changed
+(shading type and colour type of each 3D view, the mesh's active colour
+attribute), recorded as JSON in ``scene.rtc.coverage_restore`` so that it
+survives saving the file. It creates no datablocks.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+
+import numpy as np
+
+import bpy
+
+from ..terrain_model.colour import srgb_to_linear
+from ..terrain_model.layers import iter_preorder
+from ..terrain_model.plan import plan_scene
+from ..terrain_model.preview import CoverageCache, coverage_overlay
+from ..terrain_model.reference import grid_points_normals, mask_term
+
+log = logging.getLogger(__name__)
+
+ATTRIBUTE = "rtc_coverage"
+#: Brightness of the uncovered terrain in the preview colours (the viewport shades it).
+BASE_SHADE = 0.8
+
+_state: dict = {}
+
+
+class PreviewError(Exception):
+    """The preview cannot be shown (message meant for the user)."""
+
+
+# --------------------------------------------------------------------------
+# The terrain and its cached quantities
+# --------------------------------------------------------------------------
+
+
+def terrain_object(context):
+    """The terrain object the sidebar acts on, or None."""
+    props = context.scene.rtc
+    obj = props.terrain_object
+    if obj is not None and obj.type == "MESH" and obj.name in context.scene.objects:
+        return obj
+    return None
+
+
+def _grid_shape(obj):
+    mesh = obj.data
+    rows, cols = int(obj.get("rtc_rows", 0)), int(obj.get("rtc_cols", 0))
+    if rows < 2 or cols < 2:
+        raise PreviewError(f"{obj.name!r} is not an RTC terrain (build or import one first)")
+    if len(mesh.vertices) != rows * cols:
+        raise PreviewError(f"{obj.name!r} has {len(mesh.vertices)} vertices, not the {rows}×{cols} "
+                           "grid of its heightmap (was it edited, or built with method='displace'?)")
+    return rows, cols
+
+
+def _cache_key(obj):
+    mesh = obj.data
+    return (obj.name, mesh.name, mesh.session_uid, len(mesh.vertices),
+            float(obj.get("rtc_cell_size_m", 1.0)), float(obj.get("rtc_range_m", 0.0)),
+            float(obj.get("rtc_min_elevation_m", 0.0)), float(obj.get("rtc_max_elevation_m", 0.0)))
+
+
+def _terrain_cache(obj) -> dict:
+    """The CoverageCache for ``obj``'s vertex grid (rebuilt when the terrain changed)."""
+    key = _cache_key(obj)
+    entry = _state.get("terrain")
+    if entry is not None and entry["key"] == key:
+        return entry
+    rows, cols = _grid_shape(obj)
+    mesh = obj.data
+    co = np.empty(rows * cols * 3, np.float32)
+    mesh.attributes["position"].data.foreach_get("vector", co)
+    z = co.reshape(rows, cols, 3)[:, :, 2]
+    cell = float(obj.get("rtc_cell_size_m", 1.0))
+    points, normals = grid_points_normals(z, cell)
+    cache = CoverageCache(points.reshape(-1, 3), normals.reshape(-1, 3))
+    range_m = float(np.max(z) - np.min(z))
+    ex, ey = (cols - 1) * cell, (rows - 1) * cell
+    entry = {
+        "key": key,
+        "cache": cache,
+        "range_m": range_m,
+        "max_coord": float(max(ex / 2, ey / 2, range_m, 1.0)),
+        "masks": {},
+        "terms": {},
+        "colours": np.empty((rows * cols, 4), np.float32),
+    }
+    _state["terrain"] = entry
+    return entry
+
+
+def _palette() -> np.ndarray:
+    """Linear RGBA of (uncovered, crossover band, full) — the model's overlay colours."""
+    pal = _state.get("palette")
+    if pal is None:
+        shade = np.full(3, BASE_SHADE, np.float32)
+        srgb = coverage_overlay(shade, np.array([0.0, 0.5, 1.0], np.float32)) / 255.0
+        pal = np.ones((3, 4), np.float32)
+        pal[:, :3] = srgb_to_linear(srgb)
+        _state["palette"] = pal
+    return pal
+
+
+def _noise_key(tp):
+    return None if tp is None else (tp.frequencies.tobytes(), tp.amplitudes.tobytes(),
+                                    tp.offset.tobytes())
+
+
+def _term_key(term):
+    return (term.kind, term.quantity, float(term.lower), float(term.upper), bool(term.rising))
+
+
+def _memo(table: dict, key, make, limit=64):
+    value = table.get(key)
+    if value is None:
+        if len(table) >= limit:
+            table.pop(next(iter(table)))
+        value = make()
+        table[key] = value
+    return value
+
+
+def _layer_mask(entry, lp):
+    """The layer's own mask M_L, as ``CoverageCache.layer_mask`` computes it (same
+    terms, same order, so bit for bit the same), with each limit's factor memoised:
+    moving one limit re-runs only that limit's smoothstep."""
+    cache = entry["cache"]
+    noise = _noise_key(lp.crossover)
+    terms = tuple(_term_key(t) for t in lp.mask_terms)
+
+    def make_layer():
+        rn = cache.crossover_noise(lp.crossover)
+        m = None
+        for term, tkey in zip(lp.mask_terms, terms):
+            x = cache.heights if term.quantity == "height" else cache.slopes
+            f = _memo(entry["terms"], (tkey, noise), lambda: mask_term(term, x, rn))
+            m = f if m is None else (m * f).astype(np.float32)
+        return m
+
+    return _memo(entry["masks"], (terms, noise), make_layer, limit=32)
+
+
+def effective_mask(context, entry=None) -> np.ndarray:
+    """The selected layer's effective mask on the terrain's vertices, float32 (rows·cols,).
+
+    Layers are previewed as if enabled (so a disabled layer can be placed
+    before it is switched on); the index is the layer's pre-order index.
+    """
+    from .convert import props_to_root
+
+    props = context.scene.rtc
+    obj = terrain_object(context)
+    if obj is None:
+        raise PreviewError("No terrain object: build, generate or import a terrain first")
+    entry = entry or _terrain_cache(obj)
+    root = props_to_root(props)
+    for e in iter_preorder(root):
+        e.layer.enabled = True
+    plan = plan_scene(root, entry["range_m"], entry["max_coord"])
+    index = min(max(props.active_layer_index, 0), len(plan.layers) - 1)
+    eff = None
+    i = index
+    while i >= 0:
+        lp = plan.layers[i]
+        if lp.mask_terms:
+            m = _layer_mask(entry, lp)
+            eff = m if eff is None else (eff * m).astype(np.float32)
+        i = lp.parent
+    if eff is None:
+        eff = np.ones(entry["colours"].shape[0], np.float32)
+    return eff
+
+
+def write_colours(obj, eff: np.ndarray, entry) -> None:
+    """Colour the vertices by coverage class and write them with one ``foreach_set``."""
+    attr = obj.data.color_attributes.get(ATTRIBUTE)
+    if attr is None:
+        attr = obj.data.color_attributes.new(ATTRIBUTE, "FLOAT_COLOR", "POINT")
+    cls = (eff > 0.0).view(np.uint8) + (eff >= 1.0).view(np.uint8)
+    out = entry["colours"]
+    np.take(_palette(), cls, axis=0, out=out)
+    attr.data.foreach_set("color", out.reshape(-1))
+    obj.data.update()
+
+
+# --------------------------------------------------------------------------
+# Viewport settings
+# --------------------------------------------------------------------------
+
+
+def _view3d_spaces(context):
+    """(screen name, area index, space) of every 3D view in the open windows."""
+    screens = []
+    wm = context.window_manager
+    for win in getattr(wm, "windows", ()):
+        if win.screen is not None and win.screen not in screens:
+            screens.append(win.screen)
+    if not screens and context.screen is not None:
+        screens.append(context.screen)
+    for screen in screens:
+        for ai, area in enumerate(screen.areas):
+            if area.type != "VIEW_3D":
+                continue
+            for space in area.spaces:
+                if space.type == "VIEW_3D":
+                    yield screen.name, ai, space
+
+
+def _tag_redraw(context):
+    for win in getattr(context.window_manager, "windows", ()):
+        if win.screen is None:
+            continue
+        for area in win.screen.areas:
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+
+
+def is_on(scene) -> bool:
+    return bool(scene.rtc.coverage_preview)
+
+
+def enable(context) -> None:
+    """Switch the preview on (raises PreviewError with a message for the user)."""
+    props = context.scene.rtc
+    if props.coverage_preview:
+        update(context)
+        return
+    obj = terrain_object(context)
+    if obj is None:
+        raise PreviewError("No terrain object: build, generate or import a terrain first")
+    entry = _terrain_cache(obj)
+    eff = effective_mask(context, entry)
+    mesh = obj.data
+    active = mesh.color_attributes.active_color
+    restore = {
+        "object": obj.name,
+        "active_color": active.name if active is not None else None,
+        "spaces": [],
+    }
+    for screen, ai, space in _view3d_spaces(context):
+        sh = space.shading
+        restore["spaces"].append({"screen": screen, "area": ai, "type": sh.type,
+                                  "color_type": sh.color_type})
+    write_colours(obj, eff, entry)
+    mesh.color_attributes.active_color = mesh.color_attributes[ATTRIBUTE]
+    for _screen, _ai, space in _view3d_spaces(context):
+        space.shading.type = "SOLID"
+        space.shading.color_type = "VERTEX"
+    props.coverage_restore = json.dumps(restore)
+    props.coverage_preview = True
+    _tag_redraw(context)
+
+
+def disable(context) -> None:
+    """Switch the preview off: remove the attribute, restore what ``enable`` changed."""
+    props = context.scene.rtc
+    try:
+        restore = json.loads(props.coverage_restore) if props.coverage_restore else {}
+    except ValueError:
+        restore = {}
+    names = [restore.get("object")] if restore.get("object") else []
+    if props.terrain_object is not None:
+        names.append(props.terrain_object.name)
+    for name in dict.fromkeys(names):
+        obj = bpy.data.objects.get(name)
+        if obj is None or obj.type != "MESH":
+            continue
+        attrs = obj.data.color_attributes
+        attr = attrs.get(ATTRIBUTE)
+        if attr is not None:
+            attrs.remove(attr)
+        prev = restore.get("active_color")
+        if prev and attrs.get(prev) is not None:
+            attrs.active_color = attrs[prev]
+        obj.data.update()
+    screens = bpy.data.screens
+    for s in restore.get("spaces", ()):
+        screen = screens.get(s.get("screen", ""))
+        if screen is None or s.get("area", -1) >= len(screen.areas):
+            continue
+        area = screen.areas[s["area"]]
+        for space in area.spaces:
+            if space.type == "VIEW_3D":
+                try:
+                    space.shading.type = s["type"]
+                    space.shading.color_type = s["color_type"]
+                except (TypeError, KeyError):
+                    pass
+                break
+    props.coverage_restore = ""
+    props.coverage_preview = False
+    _state.pop("terrain", None)
+    _tag_redraw(context)
+
+
+def update(context) -> None:
+    """Recompute and rewrite the colours (the preview must be on)."""
+    obj = terrain_object(context)
+    if obj is None:
+        raise PreviewError("No terrain object: the coverage preview was switched off")
+    entry = _terrain_cache(obj)
+    eff = effective_mask(context, entry)
+    write_colours(obj, eff, entry)
+    attrs = obj.data.color_attributes
+    if attrs.active_color is None or attrs.active_color.name != ATTRIBUTE:
+        attrs.active_color = attrs[ATTRIBUTE]
+    _tag_redraw(context)
+
+
+def on_settings_changed(context) -> None:
+    """Property update callback: refresh the preview when it is on (never raises)."""
+    try:
+        scene = context.scene
+        if scene is None or not scene.rtc.coverage_preview:
+            return
+        update(context)
+    except Exception as exc:  # an update callback must not raise into the UI
+        log.warning("RTC coverage preview not updated: %s", exc)
+
+
+def on_terrain_rebuilt(context) -> None:
+    """The terrain mesh was rebuilt: drop the cache; re-apply the colours if the preview is on."""
+    _state.pop("terrain", None)
+    on_settings_changed(context)
+
+
+def clear_cache() -> None:
+    _state.clear()
+
+
+@bpy.app.handlers.persistent
+def _load_post(*_args):
+    clear_cache()
+
+
+handlers = ((bpy.app.handlers.load_post, _load_post),)

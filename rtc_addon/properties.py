@@ -1,0 +1,463 @@
+"""Blender properties that mirror the model's :class:`~..terrain_model.scene.Scene`.
+
+``bpy.types.Scene.rtc`` is an :class:`RTC_SceneSettings`. Its sections have the
+model's field names (``terrain``, ``camera``, ``sun``, ``ambient``, ``image``,
+``effects``) and the layer tree is a flat :class:`RTC_LayerItem` collection in
+pre-order with a ``depth`` (0 = the base), exactly the model's ``flatten`` form
+and the UI form of Blender's collection manager. ``convert.py`` turns these
+into a model ``Scene`` and back, losslessly.
+
+Units follow the model: metres, degrees (plain floats, not Blender's radian
+angles), colours as the model's sRGB values in 0..1 (``COLOR_GAMMA``: Blender
+shows them as picked, no linear conversion). Blender stores floats in single
+precision; ``convert.py`` keeps each double the model gave next to it (an ID
+property ``rtc_exact``) so a round trip returns it unchanged.
+
+Optional model fields (``None`` there) have a ``use_*`` switch here:
+``terrain.use_cell_size``, ``terrain.use_elevation_range``,
+``terrain.use_generator``; an empty ``terrain.path`` is ``None``,
+``terrain.format = 'AUTO'`` is ``None`` and ``terrain.raw_width = 0`` is ``None``.
+
+Changing a condition, the crossover noise or the selected layer updates the
+live coverage preview (``preview_overlay.py``) while it is on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import bpy
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
+                       FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
+from bpy.types import PropertyGroup
+
+from ..terrain_model.generators import GENERATOR_PARAMS, KINDS
+from ..terrain_model.heightmap_io import FORMATS
+
+#: Key of the ID property holding the exact (double) model values of a group's floats.
+EXACT_KEY = "rtc_exact"
+
+_suspended = 0
+
+
+@contextlib.contextmanager
+def updates_suspended():
+    """Within this block, property ``update`` callbacks do nothing (bulk writes)."""
+    global _suspended
+    _suspended += 1
+    try:
+        yield
+    finally:
+        _suspended -= 1
+
+
+def updates_active() -> bool:
+    return _suspended == 0
+
+
+def _preview_update(self, context):
+    """A condition (or the selection) changed: refresh the coverage preview if it is on."""
+    if not updates_active():
+        return
+    from . import preview_overlay
+
+    preview_overlay.on_settings_changed(context)
+
+
+def _noise_update(self, context):
+    # Only the crossover noise moves the coverage; colour and bump noise do not.
+    if not updates_active():
+        return
+    try:
+        path = self.path_from_id()
+    except (ValueError, AttributeError):
+        path = ""
+    if "crossover_noise" in path:
+        _preview_update(self, context)
+
+
+def _enum(values, labels=None):
+    labels = labels or {}
+    return [(v, labels.get(v, v.replace("_", " ").title()), "") for v in values]
+
+
+_COLOUR = dict(subtype="COLOR_GAMMA", size=3, min=0.0, max=1.0)
+
+#: Path properties accept Blender's "//" (relative to the .blend); from 4.5 on
+#: that has to be declared.
+_BLEND_RELATIVE = ({"PATH_SUPPORTS_BLEND_RELATIVE"} if bpy.app.version >= (4, 5, 0) else set())
+
+# --------------------------------------------------------------------------
+# Layers
+# --------------------------------------------------------------------------
+
+
+class RTC_NoiseSettings(PropertyGroup):
+    """Turbulence T(P; f, a, n, p) (spec §3.1)."""
+
+    frequency: FloatProperty(name="Frequency", description="f: cycles per metre (> 0)",
+                             default=0.2, min=1e-9, soft_max=10.0, precision=3,
+                             update=_noise_update)
+    amplitude: FloatProperty(name="Amplitude", description="a: first octave's amplitude (0 = off)",
+                             default=0.7, min=0.0, soft_max=5.0, precision=3, update=_noise_update)
+    octaves: IntProperty(name="Octaves", description="n: number of octaves (0 = off)",
+                         default=4, min=0, max=64, soft_max=12, update=_noise_update)
+    persistence: FloatProperty(name="Persistence",
+                               description="p in (0, 1]: each octave multiplies the frequency by "
+                                           "1/p and the amplitude by p",
+                               default=0.5, min=1e-6, max=1.0, precision=3, update=_noise_update)
+
+
+class RTC_BumpSettings(PropertyGroup):
+    """Bump mapping (spec §4.2)."""
+
+    enabled: BoolProperty(name="Bump", description="Bump-map this layer", default=True)
+    noise: PointerProperty(type=RTC_NoiseSettings, name="Bump Noise")
+    size_m: FloatProperty(name="Size", description="Scale of the bump displacement, metres (≥ 0)",
+                          default=0.25, min=0.0, soft_max=5.0, precision=3)
+    bumpiness: FloatProperty(name="Bumpiness", description="Multiplies the bump amplitude (≥ 0)",
+                             default=1.0, min=0.0, soft_max=10.0, precision=3)
+    mimic: FloatProperty(name="Mimic", description="Multiplies the bump frequency (> 0)",
+                         default=1.0, min=1e-9, soft_max=10.0, precision=3)
+
+
+class RTC_ConditionSettings(PropertyGroup):
+    """Where a layer shows (spec §4.3). A switched-off limit is a factor of 1."""
+
+    height_unit: EnumProperty(
+        name="Height Unit",
+        items=[("metres", "Metres", "Heights in metres above the terrain's lowest point"),
+               ("ratio", "Ratio", "Heights as a ratio of the terrain's height range "
+                                  "(0 = lowest, 1 = highest)")],
+        default="metres", update=_preview_update)
+    use_min_height: BoolProperty(name="Min Height", default=False, update=_preview_update)
+    min_height: FloatProperty(name="Min Height", description="Lowest height the layer shows at",
+                              default=0.0, precision=3, update=_preview_update)
+    use_max_height: BoolProperty(name="Max Height", default=False, update=_preview_update)
+    max_height: FloatProperty(name="Max Height", description="Highest height the layer shows at",
+                              default=0.0, precision=3, update=_preview_update)
+    crossover_height: FloatProperty(name="Crossover Height",
+                                    description="Width of the soft band at a height limit "
+                                                "(same unit as the heights; 0 = hard edge)",
+                                    default=0.0, min=0.0, precision=3, update=_preview_update)
+    use_min_slope: BoolProperty(name="Min Slope", default=False, update=_preview_update)
+    min_slope: FloatProperty(name="Min Slope", description="Degrees (0 = horizontal, 90 = vertical)",
+                             default=0.0, min=0.0, max=90.0, precision=2, update=_preview_update)
+    use_max_slope: BoolProperty(name="Max Slope", default=False, update=_preview_update)
+    max_slope: FloatProperty(name="Max Slope", description="Degrees (0 = horizontal, 90 = vertical)",
+                             default=90.0, min=0.0, max=90.0, precision=2, update=_preview_update)
+    crossover_slope: FloatProperty(name="Crossover Slope",
+                                   description="Width of the soft band at a slope limit, degrees "
+                                               "(0 = hard edge)",
+                                   default=0.0, min=0.0, max=90.0, precision=2,
+                                   update=_preview_update)
+    use_crossover_noise: BoolProperty(name="Crossover Noise",
+                                      description="Break the crossover band's edge up with turbulence",
+                                      default=False, update=_preview_update)
+    crossover_noise: PointerProperty(type=RTC_NoiseSettings, name="Crossover Noise")
+
+
+class RTC_LayerItem(PropertyGroup):
+    """One surface layer in the flat pre-order list (``name`` is PropertyGroup's own)."""
+
+    enabled: BoolProperty(name="Enabled",
+                          description="Show this layer (a disabled layer hides its children too)",
+                          default=True)
+    depth: IntProperty(name="Depth", description="Tree depth: 0 = the base layer, children one deeper",
+                       default=0, min=0)
+    expanded: BoolProperty(name="Expanded", description="Show this layer's children in the list",
+                           default=True)
+    noise_seed: IntProperty(name="Noise Seed",
+                            description="Chooses the layer's fixed noise offsets",
+                            default=0, min=0, max=2**31 - 1)
+    colour_1: FloatVectorProperty(name="Colour 1", default=(0.5, 0.5, 0.5), **_COLOUR)
+    colour_2: FloatVectorProperty(name="Colour 2", default=(0.5, 0.5, 0.5), **_COLOUR)
+    colour_3: FloatVectorProperty(name="Colour 3", default=(0.5, 0.5, 0.5), **_COLOUR)
+    colour_4: FloatVectorProperty(name="Colour 4", default=(0.5, 0.5, 0.5), **_COLOUR)
+    colour_noise: PointerProperty(type=RTC_NoiseSettings, name="Colour Noise")
+    bump: PointerProperty(type=RTC_BumpSettings, name="Bump")
+    conditions: PointerProperty(type=RTC_ConditionSettings, name="Conditions")
+    ka: FloatProperty(name="Ka", description="Ambient coefficient (≥ 0)", default=1.0, min=0.0,
+                      soft_max=2.0, precision=3)
+    kd: FloatProperty(name="Kd", description="Diffuse coefficient (≥ 0)", default=1.0, min=0.0,
+                      soft_max=2.0, precision=3)
+
+
+COLOUR_PROPS = ("colour_1", "colour_2", "colour_3", "colour_4")
+
+# --------------------------------------------------------------------------
+# Terrain
+# --------------------------------------------------------------------------
+
+
+def _mark_explicit(name):
+    def update(self, context):
+        if not updates_active():
+            return
+        keys = [k for k in self.explicit.split(",") if k]
+        if name not in keys:
+            keys.append(name)
+            self.explicit = ",".join(keys)
+    return update
+
+
+def _make_params_class(kind: str):
+    """A PropertyGroup with one typed property per entry of ``GENERATOR_PARAMS[kind]``.
+
+    ``explicit`` lists (comma-separated) the parameters the scene sets; the
+    others take the generator's default and are left out of the scene file.
+    """
+    ann = {}
+    for name, (default, lo, hi, doc) in GENERATOR_PARAMS[kind].items():
+        label = name.replace("_m", "").replace("_", " ").title()
+        if isinstance(default, bool):
+            ann[name] = BoolProperty(name=label, description=doc, default=default,
+                                     update=_mark_explicit(name))
+        elif isinstance(default, int):
+            ann[name] = IntProperty(name=label, description=doc, default=default, min=int(lo),
+                                    max=int(hi), update=_mark_explicit(name))
+        else:
+            ann[name] = FloatProperty(name=label, description=doc, default=float(default),
+                                      min=float(lo), max=float(hi), precision=3,
+                                      update=_mark_explicit(name))
+    ann["explicit"] = StringProperty(name="Set Parameters", options={"HIDDEN"},
+                                     description="Parameters the scene sets (others: defaults)")
+    ann["extra"] = StringProperty(name="Other Parameters", options={"HIDDEN"},
+                                  description="JSON of parameters this version does not know")
+    return type(f"RTC_GeneratorParams_{kind}", (PropertyGroup,),
+                {"__annotations__": ann, "__doc__": f"Parameters of the {kind} generator."})
+
+
+GENERATOR_PARAM_CLASSES = tuple(_make_params_class(kind) for kind in KINDS)
+
+
+def params_attr(kind: str) -> str:
+    """Name of the RTC_GeneratorSettings pointer holding ``kind``'s parameters."""
+    return f"params_{kind}"
+
+
+_KIND_LABELS = {"subdivide_displace": "Subdivide & Displace", "perlin": "Perlin",
+                "ridged_perlin": "Ridged Perlin", "multi_perlin": "Multi Perlin",
+                "ridged_multi_perlin": "Ridged Multi Perlin"}
+
+_gen_ann = {
+    "kind": EnumProperty(name="Generator", items=_enum(KINDS, _KIND_LABELS),
+                         default="ridged_multi_perlin"),
+    "width": IntProperty(name="Width", description="Samples west→east", default=257, min=2,
+                         max=16385, soft_max=4097),
+    "height": IntProperty(name="Height", description="Samples north→south", default=257, min=2,
+                          max=16385, soft_max=4097),
+    "seed": IntProperty(name="Seed", default=1, min=0, max=2**31 - 1),
+    "relief_m": FloatProperty(name="Relief", description="Highest point above the lowest, metres",
+                              default=60.0, min=0.0, soft_max=2000.0, precision=2),
+}
+for _cls, _kind in zip(GENERATOR_PARAM_CLASSES, KINDS):
+    _gen_ann[params_attr(_kind)] = PointerProperty(type=_cls)
+
+RTC_GeneratorSettings = type("RTC_GeneratorSettings", (PropertyGroup,), {
+    "__annotations__": _gen_ann,
+    "__doc__": "A procedurally generated heightmap (model: GeneratorSpec).",
+    "active_params": property(lambda self: getattr(self, params_attr(self.kind))),
+})
+
+
+class RTC_TerrainSettings(PropertyGroup):
+    """Where the heights come from and how they become a mesh (model: TerrainSpec)."""
+
+    path: StringProperty(name="Heightmap", description="Heightmap file (empty: generated)",
+                         subtype="FILE_PATH", default="", options=_BLEND_RELATIVE)
+    format: EnumProperty(name="Format",
+                         items=[("AUTO", "Auto", "From the file extension")]
+                         + _enum(FORMATS, {"raw8": "RAW 8-bit", "raw16": "RAW 16-bit",
+                                           "hgt": "SRTM .hgt", "ter": "Terragen .ter",
+                                           "image": "Image (PNG/TIFF/EXR)"}),
+                         default="AUTO")
+    use_generator: BoolProperty(name="Generated", description="The scene has a generator section",
+                                default=True)
+    generator: PointerProperty(type=RTC_GeneratorSettings)
+    use_cell_size: BoolProperty(name="Cell Size",
+                                description="Set the horizontal spacing (else the format's own)",
+                                default=False)
+    cell_size_m: FloatProperty(name="Cell Size", description="Horizontal sample spacing, metres",
+                               default=1.0, min=1e-9, soft_min=0.01, soft_max=100.0, precision=3)
+    height_scale: FloatProperty(name="Height Scale",
+                                description="Multiplies heights (RAW: byte 255 → 255·scale m)",
+                                default=1.0, min=1e-9, soft_max=100.0, precision=4)
+    use_elevation_range: BoolProperty(name="Elevation Range",
+                                      description="Map the integer range of a RAW/image to lo..hi "
+                                                  "metres", default=False)
+    elevation_range_m: FloatVectorProperty(name="Elevation Range", size=2, default=(0.0, 100.0),
+                                           precision=3)
+    raw_width: IntProperty(name="RAW Width", description="Width of a non-square RAW (0 = square)",
+                           default=0, min=0, max=1 << 20)
+    byte_order: EnumProperty(name="Byte Order", items=_enum(("little", "big")), default="little")
+    flip_ns: BoolProperty(name="Flip N/S",
+                          description="Swap north and south (Terragen's RAW orientation)",
+                          default=False)
+    nodata: EnumProperty(name="No-Data",
+                         items=[("fill", "Fill", "Fill no-data samples from their neighbours"),
+                                ("reject", "Reject", "Refuse a map with no-data samples")],
+                         default="fill")
+    subdivision_viewport: IntProperty(name="Viewport Subdivision", default=1, min=0, max=6)
+    subdivision_render: IntProperty(name="Render Subdivision", default=2, min=0, max=6)
+    decimate: IntProperty(name="Decimate", description="Keep every n-th sample (1 = all)",
+                          default=1, min=1, max=1024, soft_max=16)
+
+
+# --------------------------------------------------------------------------
+# Camera, lights, image, effects
+# --------------------------------------------------------------------------
+
+
+class RTC_CameraSettings(PropertyGroup):
+    x_m: FloatProperty(name="X", description="East of the map centre, metres", default=0.0,
+                       precision=2)
+    y_m: FloatProperty(name="Y", description="North of the map centre, metres", default=0.0,
+                       precision=2)
+    height_above_terrain_m: FloatProperty(name="Height", description="Above the terrain, metres",
+                                          default=30.0, precision=2)
+    heading_deg: FloatProperty(name="Heading", description="Compass degrees (0 north, 90 east)",
+                               default=0.0, soft_min=-360.0, soft_max=360.0, precision=2)
+    pitch_deg: FloatProperty(name="Pitch", description="Degrees: 0 horizontal, −90 straight down",
+                             default=-20.0, min=-90.0, max=90.0, precision=2)
+    fov_deg: FloatProperty(name="Field of View", description="Horizontal, degrees (0 < fov < 180)",
+                           default=60.0, min=1e-6, max=179.99, soft_min=5.0, soft_max=150.0,
+                           precision=2)
+
+
+class RTC_SunSettings(PropertyGroup):
+    azimuth_deg: FloatProperty(name="Azimuth", description="Compass direction towards the sun",
+                               default=135.0, soft_min=0.0, soft_max=360.0, precision=2)
+    elevation_deg: FloatProperty(name="Elevation", description="Above the horizon, degrees",
+                                 default=35.0, min=-90.0, max=90.0, precision=2)
+    strength: FloatProperty(name="Strength", description="Irradiance, W/m²", default=4.0, min=0.0,
+                            soft_max=20.0, precision=3)
+    angle_deg: FloatProperty(name="Angle", description="Angular diameter (soft shadows), degrees",
+                             default=0.53, min=0.0, max=180.0, precision=3)
+    colour: FloatVectorProperty(name="Colour", default=(1.0, 0.98, 0.95), **_COLOUR)
+
+
+class RTC_AmbientSettings(PropertyGroup):
+    colour: FloatVectorProperty(name="Colour", default=(0.55, 0.65, 0.8), **_COLOUR)
+    strength: FloatProperty(name="Strength", description="Ambient radiance (Ka scales it)",
+                            default=0.35, min=0.0, soft_max=5.0, precision=3)
+
+
+class RTC_ImageSettings(PropertyGroup):
+    width: IntProperty(name="Width", default=640, min=1, max=65536, soft_max=8192)
+    height: IntProperty(name="Height", default=480, min=1, max=65536, soft_max=8192)
+    samples: IntProperty(name="Samples", default=32, min=1, max=1 << 20, soft_max=4096)
+    seed: IntProperty(name="Seed", default=0, min=0, max=2**31 - 1)
+    denoise: BoolProperty(name="Denoise", default=True)
+    adaptive_threshold: FloatProperty(name="Noise Threshold",
+                                      description="Adaptive sampling threshold (0 = off)",
+                                      default=0.0, min=0.0, soft_max=1.0, precision=4)
+
+
+class RTC_SkySettings(PropertyGroup):
+    kind: EnumProperty(name="Sky", items=[("colour", "Colour", "The ambient colour as background"),
+                                          ("physical", "Physical", "A physical sky")],
+                       default="colour")
+
+
+class RTC_HazeSettings(PropertyGroup):
+    enabled: BoolProperty(name="Haze", default=False)
+    density: FloatProperty(name="Density", description="Extinction per metre", default=0.0005,
+                           min=0.0, soft_max=0.1, precision=5)
+    colour: FloatVectorProperty(name="Colour", default=(0.75, 0.8, 0.9), **_COLOUR)
+
+
+class RTC_WaterSettings(PropertyGroup):
+    enabled: BoolProperty(name="Water", default=False)
+    level: FloatProperty(name="Level", default=0.0, precision=3)
+    level_unit: EnumProperty(name="Level Unit", items=_enum(("metres", "ratio")), default="metres")
+
+
+class RTC_EffectsSettings(PropertyGroup):
+    sky: PointerProperty(type=RTC_SkySettings)
+    haze: PointerProperty(type=RTC_HazeSettings)
+    water: PointerProperty(type=RTC_WaterSettings)
+
+
+# --------------------------------------------------------------------------
+# The scene
+# --------------------------------------------------------------------------
+
+
+def _poll_mesh(self, obj):
+    return obj.type == "MESH"
+
+
+class RTC_SceneSettings(PropertyGroup):
+    """``bpy.types.Scene.rtc``: the model scene plus UI state (``name`` is the scene's name)."""
+
+    notes: StringProperty(name="Notes", description="What the thesis gave and what was chosen",
+                          default="")
+    source_dir: StringProperty(name="Source Folder", options={"HIDDEN"}, subtype="DIR_PATH",
+                               description="Folder the scene file was loaded from (relative "
+                                           "terrain paths resolve against it)", default="")
+    terrain: PointerProperty(type=RTC_TerrainSettings)
+    layers: CollectionProperty(type=RTC_LayerItem)
+    active_layer_index: IntProperty(name="Active Layer", default=0, min=0,
+                                    update=_preview_update)
+    camera: PointerProperty(type=RTC_CameraSettings)
+    sun: PointerProperty(type=RTC_SunSettings)
+    ambient: PointerProperty(type=RTC_AmbientSettings)
+    image: PointerProperty(type=RTC_ImageSettings)
+    effects: PointerProperty(type=RTC_EffectsSettings)
+
+    # UI and output state (not part of the model scene)
+    initialised: BoolProperty(options={"HIDDEN"}, default=False)
+    terrain_object: PointerProperty(type=bpy.types.Object, name="Terrain Object",
+                                    description="The terrain object the sidebar acts on",
+                                    poll=_poll_mesh)
+    render_filepath: StringProperty(name="Output", description="Image file to render into",
+                                    subtype="FILE_PATH", default="//rtc_render.png",
+                                    options=_BLEND_RELATIVE)
+    render_overwrite: BoolProperty(name="Overwrite", description="Replace an existing image file",
+                                   default=True)
+    export_dir: StringProperty(name="Export Folder", description="Folder for the RSL modules and "
+                                                                 "terrain.rib",
+                               subtype="DIR_PATH", default="//rsl_export/",
+                               options=_BLEND_RELATIVE)
+    export_overwrite: BoolProperty(name="Overwrite",
+                                   description="Allow exporting into a non-empty folder",
+                                   default=False)
+    coverage_preview: BoolProperty(name="Coverage Preview", options={"HIDDEN"}, default=False,
+                                   description="The selected layer's coverage is shown")
+    coverage_restore: StringProperty(options={"HIDDEN"}, default="",
+                                     description="What the coverage preview changed (JSON)")
+
+    @property
+    def active_layer(self):
+        i = self.active_layer_index
+        return self.layers[i] if 0 <= i < len(self.layers) else None
+
+
+classes = (
+    RTC_NoiseSettings,
+    RTC_BumpSettings,
+    RTC_ConditionSettings,
+    RTC_LayerItem,
+    *GENERATOR_PARAM_CLASSES,
+    RTC_GeneratorSettings,
+    RTC_TerrainSettings,
+    RTC_CameraSettings,
+    RTC_SunSettings,
+    RTC_AmbientSettings,
+    RTC_ImageSettings,
+    RTC_SkySettings,
+    RTC_HazeSettings,
+    RTC_WaterSettings,
+    RTC_EffectsSettings,
+    RTC_SceneSettings,
+)
+
+
+def register_scene_property():
+    bpy.types.Scene.rtc = PointerProperty(type=RTC_SceneSettings, name="RTC Terrain")
+
+
+def unregister_scene_property():
+    if hasattr(bpy.types.Scene, "rtc"):
+        del bpy.types.Scene.rtc

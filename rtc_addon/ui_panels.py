@@ -1,0 +1,438 @@
+"""The sidebar: 3D View › N › "RTC".
+
+Panels, top to bottom: Scene (file load/save), Terrain (import, generate,
+mesh), Layers (the tree), Selected Layer with Colours, Bump and Conditions
+sub-panels, Camera, Sun, Ambient, Effects, Render (image settings, Build,
+Render, Export RSL/RIB). ``draw`` only reads data and uses module functions
+(no panel methods), so a test can call it with a recording layout.
+"""
+
+from __future__ import annotations
+
+import textwrap
+
+import bpy
+
+from ..terrain_model.generators import GENERATOR_PARAMS
+from .ui_lists import has_children
+
+CATEGORY = "RTC"
+#: Characters a line and lines shown of the scene's notes.
+NOTES_WIDTH = 40
+NOTES_LINES = 12
+
+
+def _props(context):
+    scene = getattr(context, "scene", None)
+    return getattr(scene, "rtc", None) if scene is not None else None
+
+
+def _has_layers(context) -> bool:
+    props = _props(context)
+    return props is not None and len(props.layers) > 0
+
+
+def _active_layer(context):
+    props = _props(context)
+    if props is None:
+        return None
+    i = props.active_layer_index
+    return props.layers[i] if 0 <= i < len(props.layers) else None
+
+
+def _split(layout):
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    return layout
+
+
+def _noise(layout, noise, heading):
+    col = layout.column(align=True, heading=heading)
+    col.prop(noise, "frequency")
+    col.prop(noise, "amplitude")
+    col.prop(noise, "octaves")
+    col.prop(noise, "persistence")
+    return col
+
+
+def _toggle_value(layout, data, use, value, heading, active=True):
+    row = layout.row(align=True, heading=heading)
+    row.prop(data, use, text="")
+    sub = row.row(align=True)
+    sub.active = bool(getattr(data, use)) and active
+    sub.prop(data, value, text="")
+    return row
+
+
+class _RTCPanel:
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = CATEGORY
+
+
+class RTC_PT_scene(_RTCPanel, bpy.types.Panel):
+    bl_label = "RTC Scene"
+    bl_idname = "RTC_PT_scene"
+
+    def draw(self, context):
+        layout = self.layout
+        props = _props(context)
+        if props is None:
+            layout.label(text="No scene", icon="ERROR")
+            return
+        if not len(props.layers):
+            layout.label(text="No RTC settings in this scene yet", icon="INFO")
+            layout.operator("rtc.new_scene", icon="ADD")
+            layout.operator("rtc.load_scene", icon="FILE_FOLDER")
+            return
+        layout.prop(props, "name", text="Name")
+        row = layout.row(align=True)
+        row.operator("rtc.load_scene", text="Load", icon="FILE_FOLDER")
+        row.operator("rtc.save_scene", text="Save", icon="FILE_TICK")
+        row.operator("rtc.new_scene", text="", icon="FILE_NEW")
+
+
+class RTC_PT_scene_notes(_RTCPanel, bpy.types.Panel):
+    bl_label = "Notes"
+    bl_idname = "RTC_PT_scene_notes"
+    bl_parent_id = "RTC_PT_scene"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return _has_layers(context) and bool(_props(context).notes.strip())
+
+    def draw(self, context):
+        col = self.layout.column(align=True)
+        text = " ".join(_props(context).notes.split())
+        for line in textwrap.wrap(text, NOTES_WIDTH)[:NOTES_LINES]:
+            col.label(text=line)
+
+
+class RTC_PT_terrain(_RTCPanel, bpy.types.Panel):
+    bl_label = "Terrain"
+    bl_idname = "RTC_PT_terrain"
+
+    @classmethod
+    def poll(cls, context):
+        return _has_layers(context)
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        props = _props(context)
+        t = props.terrain
+        g = t.generator
+
+        box = layout.box()
+        box.label(text="Heightmap File", icon="IMAGE_DATA")
+        col = box.column()
+        col.prop(t, "path", text="File")
+        col.operator("rtc.import_heightmap", text="Import Heightmap…", icon="IMPORT")
+        if t.path:
+            sub = col.column(align=True)
+            sub.prop(t, "format")
+            sub.prop(t, "raw_width")
+            sub.prop(t, "byte_order")
+            sub.prop(t, "nodata")
+            _toggle_value(sub, t, "use_elevation_range", "elevation_range_m", "Elevation Range")
+
+        box = layout.box()
+        box.label(text="Generator", icon="RNDCURVE")
+        col = box.column()
+        col.active = not t.path
+        col.prop(g, "kind")
+        sub = col.column(align=True)
+        sub.prop(g, "width")
+        sub.prop(g, "height")
+        row = col.row(align=True)
+        row.prop(g, "seed")
+        op = row.operator("rtc.generate_terrain", text="", icon="FILE_REFRESH")
+        op.new_seed = True
+        col.prop(g, "relief_m")
+        params = g.active_params
+        sub = col.column(align=True)
+        for name in GENERATOR_PARAMS[g.kind]:
+            sub.prop(params, name)
+        row = col.row(align=True)
+        row.operator("rtc.generate_terrain", text="Generate", icon="PLAY")
+        row.operator("rtc.reset_generator_params", text="", icon="LOOP_BACK")
+
+        col = layout.column()
+        col.prop(t, "height_scale")
+        _toggle_value(col, t, "use_cell_size", "cell_size_m", "Cell Size")
+        col.prop(t, "flip_ns")
+        sub = col.column(align=True)
+        sub.prop(t, "subdivision_viewport", text="Subdivision")
+        sub.prop(t, "subdivision_render", text="Render")
+        col.prop(t, "decimate")
+        col.prop(props, "terrain_object", text="Object")
+
+
+class RTC_PT_layers(_RTCPanel, bpy.types.Panel):
+    bl_label = "Layers"
+    bl_idname = "RTC_PT_layers"
+
+    @classmethod
+    def poll(cls, context):
+        return _has_layers(context)
+
+    def draw(self, context):
+        layout = self.layout
+        props = _props(context)
+        row = layout.row()
+        row.template_list("RTC_UL_layers", "", props, "layers", props, "active_layer_index",
+                          rows=6)
+        col = row.column(align=True)
+        col.operator("rtc.add_child_layer", text="", icon="ADD")
+        col.operator("rtc.add_sibling_layer", text="", icon="DUPLICATE")
+        col.operator("rtc.remove_layer", text="", icon="REMOVE")
+        col.separator()
+        col.operator("rtc.move_layer_up", text="", icon="TRIA_UP")
+        col.operator("rtc.move_layer_down", text="", icon="TRIA_DOWN")
+        col.separator()
+        col.operator("rtc.indent_layer", text="", icon="FORWARD")
+        col.operator("rtc.outdent_layer", text="", icon="BACK")
+        layout.operator("rtc.toggle_coverage_preview",
+                        text="Hide Coverage" if props.coverage_preview else "Show Coverage",
+                        icon="HIDE_OFF" if props.coverage_preview else "HIDE_ON",
+                        depress=bool(props.coverage_preview))
+
+
+class RTC_PT_layer(_RTCPanel, bpy.types.Panel):
+    bl_label = "Selected Layer"
+    bl_idname = "RTC_PT_layer"
+
+    @classmethod
+    def poll(cls, context):
+        return _active_layer(context) is not None
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        props = _props(context)
+        item = _active_layer(context)
+        col = layout.column()
+        col.prop(item, "name")
+        col.prop(item, "enabled")
+        col.prop(item, "noise_seed")
+        sub = col.column(align=True)
+        sub.prop(item, "ka")
+        sub.prop(item, "kd")
+        i = props.active_layer_index
+        if i == 0:
+            col.label(text="Base layer: covers everywhere", icon="INFO")
+        elif has_children(props.layers, i):
+            col.label(text="Its children show only where it does", icon="INFO")
+
+
+class _LayerSubPanel(_RTCPanel):
+    bl_parent_id = "RTC_PT_layer"
+
+    @classmethod
+    def poll(cls, context):
+        return _active_layer(context) is not None
+
+
+class RTC_PT_layer_colours(_LayerSubPanel, bpy.types.Panel):
+    bl_label = "Colours"
+    bl_idname = "RTC_PT_layer_colours"
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        item = _active_layer(context)
+        col = layout.column(align=True)
+        for k in range(1, 5):
+            col.prop(item, f"colour_{k}")
+        _noise(layout, item.colour_noise, "Colour Noise")
+
+
+class RTC_PT_layer_bump(_LayerSubPanel, bpy.types.Panel):
+    bl_label = "Bump"
+    bl_idname = "RTC_PT_layer_bump"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw_header(self, context):
+        item = _active_layer(context)
+        self.layout.prop(item.bump, "enabled", text="")
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        b = _active_layer(context).bump
+        layout.active = b.enabled
+        col = layout.column(align=True)
+        col.prop(b, "size_m")
+        col.prop(b, "bumpiness")
+        col.prop(b, "mimic")
+        _noise(layout, b.noise, "Bump Noise")
+
+
+class RTC_PT_layer_conditions(_LayerSubPanel, bpy.types.Panel):
+    bl_label = "Conditions"
+    bl_idname = "RTC_PT_layer_conditions"
+
+    def draw(self, context):
+        layout = self.layout
+        props = _props(context)
+        if props.active_layer_index == 0:
+            layout.label(text="The base layer covers everywhere", icon="INFO")
+            return
+        c = _active_layer(context).conditions
+        row = layout.row(align=True)
+        row.prop(c, "height_unit", expand=True)
+        layout = _split(layout)
+        unit = " (ratio)" if c.height_unit == "ratio" else " (m)"
+        col = layout.column(align=True)
+        _toggle_value(col, c, "use_min_height", "min_height", "Min Height" + unit)
+        _toggle_value(col, c, "use_max_height", "max_height", "Max Height" + unit)
+        sub = col.row(align=True)
+        sub.active = c.use_min_height or c.use_max_height
+        sub.prop(c, "crossover_height", text="Crossover" + unit)
+        col = layout.column(align=True)
+        _toggle_value(col, c, "use_min_slope", "min_slope", "Min Slope (°)")
+        _toggle_value(col, c, "use_max_slope", "max_slope", "Max Slope (°)")
+        sub = col.row(align=True)
+        sub.active = c.use_min_slope or c.use_max_slope
+        sub.prop(c, "crossover_slope", text="Crossover (°)")
+        layout.prop(c, "use_crossover_noise")
+        col = _noise(layout, c.crossover_noise, "Crossover Noise")
+        col.active = c.use_crossover_noise
+        layout.operator("rtc.toggle_coverage_preview",
+                        text="Hide Coverage" if props.coverage_preview else "Show Coverage",
+                        icon="HIDE_OFF" if props.coverage_preview else "HIDE_ON",
+                        depress=bool(props.coverage_preview))
+
+
+class RTC_PT_camera(_RTCPanel, bpy.types.Panel):
+    bl_label = "Camera"
+    bl_idname = "RTC_PT_camera"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return _has_layers(context)
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        cam = _props(context).camera
+        col = layout.column(align=True)
+        col.prop(cam, "x_m")
+        col.prop(cam, "y_m")
+        col.prop(cam, "height_above_terrain_m")
+        col = layout.column(align=True)
+        col.prop(cam, "heading_deg")
+        col.prop(cam, "pitch_deg")
+        col.prop(cam, "fov_deg")
+
+
+class RTC_PT_sun(_RTCPanel, bpy.types.Panel):
+    bl_label = "Sun"
+    bl_idname = "RTC_PT_sun"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return _has_layers(context)
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        sun = _props(context).sun
+        col = layout.column(align=True)
+        col.prop(sun, "azimuth_deg")
+        col.prop(sun, "elevation_deg")
+        col = layout.column(align=True)
+        col.prop(sun, "strength")
+        col.prop(sun, "angle_deg")
+        layout.prop(sun, "colour")
+
+
+class RTC_PT_ambient(_RTCPanel, bpy.types.Panel):
+    bl_label = "Ambient"
+    bl_idname = "RTC_PT_ambient"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return _has_layers(context)
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        amb = _props(context).ambient
+        layout.prop(amb, "colour")
+        layout.prop(amb, "strength")
+
+
+class RTC_PT_effects(_RTCPanel, bpy.types.Panel):
+    bl_label = "Effects"
+    bl_idname = "RTC_PT_effects"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return _has_layers(context)
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        e = _props(context).effects
+        layout.prop(e.sky, "kind")
+        col = layout.column(heading="Haze")
+        col.prop(e.haze, "enabled", text="")
+        sub = col.column()
+        sub.active = e.haze.enabled
+        sub.prop(e.haze, "density")
+        sub.prop(e.haze, "colour")
+        col = layout.column(heading="Water")
+        col.prop(e.water, "enabled", text="")
+        sub = col.column()
+        sub.active = e.water.enabled
+        sub.prop(e.water, "level")
+        sub.prop(e.water, "level_unit")
+
+
+class RTC_PT_render(_RTCPanel, bpy.types.Panel):
+    bl_label = "Render"
+    bl_idname = "RTC_PT_render"
+
+    @classmethod
+    def poll(cls, context):
+        return _has_layers(context)
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        props = _props(context)
+        im = props.image
+        col = layout.column(align=True)
+        col.prop(im, "width", text="Resolution X")
+        col.prop(im, "height", text="Y")
+        col = layout.column(align=True)
+        col.prop(im, "samples")
+        col.prop(im, "adaptive_threshold")
+        col.prop(im, "seed")
+        layout.prop(im, "denoise")
+
+        layout.operator("rtc.build_terrain", text="Build / Update Material", icon="MATERIAL")
+
+        box = layout.box()
+        box.prop(props, "render_filepath")
+        box.prop(props, "render_overwrite")
+        box.operator("rtc.render_image", text="Render", icon="RENDER_STILL")
+
+        box = layout.box()
+        box.prop(props, "export_dir")
+        box.prop(props, "export_overwrite")
+        box.operator("rtc.export_rsl", text="Export RSL/RIB", icon="EXPORT")
+
+
+classes = (
+    RTC_PT_scene,
+    RTC_PT_scene_notes,
+    RTC_PT_terrain,
+    RTC_PT_layers,
+    RTC_PT_layer,
+    RTC_PT_layer_colours,
+    RTC_PT_layer_bump,
+    RTC_PT_layer_conditions,
+    RTC_PT_camera,
+    RTC_PT_sun,
+    RTC_PT_ambient,
+    RTC_PT_effects,
+    RTC_PT_render,
+)
