@@ -91,6 +91,21 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--save-blend", metavar="FILE", help="also save the built scene as a .blend")
     r.add_argument("--overwrite", action="store_true", help="replace existing output files")
     r.set_defaults(func=cmd_render)
+    e = sub.add_parser("export-rsl", help="export RSL shader modules and a RIB scene for Aqsis",
+                       description="Write turbulence.h, colour.h, bump_mapping.h, resolve_function.h, "
+                                   "setting.h, terrain_shader.sl and terrain.rib into DIR.")
+    from ..rsl_export.export import add_cli_arguments
+
+    add_cli_arguments(e)
+    e.set_defaults(func=cmd_export_rsl)
+    pv = sub.add_parser("preview", help="write the numpy reference's top-down render and the "
+                                        "coverage preview of every layer (no Cycles)",
+                        description="Write REFERENCE.png (lit, tree-resolved colour, top-down) and "
+                                    "one coverage PNG per layer (red = full, orange = crossover band).")
+    pv.add_argument("scene", metavar="SCENE.toml", help="scene file")
+    pv.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    pv.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    pv.set_defaults(func=cmd_preview)
     for hook in SUBCOMMAND_HOOKS:
         hook(parser)
     return parser
@@ -402,6 +417,51 @@ def cmd_render(args) -> int:
     finally:
         _unlink(tmp)
     print(f"{PROG}: wrote {out} ({time.monotonic() - progress.t0:.1f} s render)", flush=True)
+    return 0
+
+
+def cmd_export_rsl(args) -> int:
+    """``export-rsl SCENE --out DIR``: the RSL/RIB export (refuses a non-empty DIR)."""
+    from ..rsl_export.export import export_scene
+    from ..terrain_model.scene_io import load_scene
+
+    files = export_scene(load_scene(args.scene), args.out, overwrite=args.overwrite,
+                         decimate=args.decimate)
+    for path in files:
+        print(f"{PROG}: wrote {path}", flush=True)
+    print(f"{PROG}: compile and render: cd {files[0].parent} && aqsl -I. terrain_shader.sl "
+          "&& aqsis terrain.rib", flush=True)
+    return 0
+
+
+def _safe_name(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "layer"
+
+
+def cmd_preview(args) -> int:
+    """``preview SCENE --out DIR``: reference render + per-layer coverage PNGs (bpy-free)."""
+    from ..terrain_model import png, preview, reference, terrain
+    from ..terrain_model.scene_io import load_scene
+
+    scene = load_scene(args.scene)
+    hm = terrain.load_terrain(scene)
+    plan = terrain.plan_for(scene, hm)
+    pts, nrm = reference.grid_points_normals(hm.heights, hm.cell_size_m)
+    images = {"reference.png": preview.reference_render(plan, pts, nrm, terrain.lighting_for(scene))}
+    sun = terrain.sun_direction(scene.sun.azimuth_deg, scene.sun.elevation_deg)
+    cache = preview.CoverageCache(pts, nrm)
+    shade = preview.hillshade(nrm, sun)
+    for lp in plan.layers[1:]:
+        images[f"coverage_{lp.index:02d}_{_safe_name(lp.name)}.png"] = preview.coverage_overlay(
+            shade, cache.effective_mask(plan, lp.index))
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    targets = {name: check_output(out / name, ".png", "--out", args.overwrite) for name in images}
+    for name, rgb in images.items():
+        png.write_png(targets[name], rgb, overwrite=True)
+        print(f"{PROG}: wrote {targets[name]}", flush=True)
+    for w in plan.warnings:
+        print(f"{PROG}: warning: {w}", flush=True)
     return 0
 
 
