@@ -138,19 +138,9 @@ def _final_inplace(a, b, c, t1, t2):
     return c
 
 
-def _perlin3_chunk(x, y, z):
-    """Raw Perlin of 1-D float32 arrays (cache-sized chunk)."""
-    n = x.shape[0]
-    fx0, fy0, fz0 = np.floor(x), np.floor(y), np.floor(z)
-    with np.errstate(over="ignore"):
-        keys = [fl.astype(np.int32).view(_U32) for fl in (fx0, fy0, fz0)]
-        start = [(k + _INIT3, k + _U32(_INIT3 + 1)) for k in keys]
-    fx, fy, fz = x - fx0, y - fy0, z - fz0
-    u, v, w = _fade(fx), _fade(fy), _fade(fz)
-    one = _F32(1.0)
-    offs = ((fx, fx - one), (fy, fy - one), (fz, fz - one))
-    a, b, c, t1, t2 = (np.empty(n, _U32) for _ in range(5))
-    corner = {}
+def _corner_gradients_hashed(keys, start, n, a, b, c, t1, t2):
+    """Gradient indices (h & 15) of the 8 cube corners by hashing each one."""
+    out = {}
     with np.errstate(over="ignore"):
         for k in (0, 1):
             for j in (0, 1):
@@ -160,9 +150,59 @@ def _perlin3_chunk(x, y, z):
                     np.copyto(c, start[2][k])
                     h = _final_inplace(a, b, c, t1, t2)
                     np.bitwise_and(h, _U32(15), out=h)
-                    hi = h.astype(np.intp)
-                    corner[i, j, k] = (_GX[hi] * offs[0][i] + _GY[hi] * offs[1][j]
-                                       + _GZ[hi] * offs[2][k])
+                    out[i, j, k] = h.astype(np.intp)
+    return out
+
+
+class _LatticeTable:
+    """Gradient indices of every lattice point in a box, hashed once.
+
+    For low frequencies many shading points share lattice corners; looking the
+    index up is far cheaper than hashing it again (and bit-identical).
+    """
+
+    def __init__(self, lo, shape):
+        self.lo = lo
+        self.shape = shape
+        nx, ny, nz = shape
+        gx, gy, gz = np.meshgrid(np.arange(nx, dtype=np.int64) + lo[0],
+                                 np.arange(ny, dtype=np.int64) + lo[1],
+                                 np.arange(nz, dtype=np.int64) + lo[2], indexing="ij")
+        self.table = (hash3_u32(gx, gy, gz) & _U32(15)).astype(np.uint8).reshape(-1)
+        self.strides = (ny * nz, nz, 1)
+
+    def corners(self, keys):
+        sx, sy, sz = self.strides
+        base = ((keys[0].astype(np.intp) - self.lo[0]) * sx
+                + (keys[1].astype(np.intp) - self.lo[1]) * sy
+                + (keys[2].astype(np.intp) - self.lo[2]))
+        out = {}
+        for k in (0, 1):
+            for j in (0, 1):
+                for i in (0, 1):
+                    out[i, j, k] = self.table[base + (i * sx + j * sy + k * sz)]
+        return out
+
+
+def _perlin3_chunk(x, y, z, lattice=None):
+    """Raw Perlin of 1-D float32 arrays (cache-sized chunk)."""
+    n = x.shape[0]
+    fx0, fy0, fz0 = np.floor(x), np.floor(y), np.floor(z)
+    fx, fy, fz = x - fx0, y - fy0, z - fz0
+    u, v, w = _fade(fx), _fade(fy), _fade(fz)
+    one = _F32(1.0)
+    offs = ((fx, fx - one), (fy, fy - one), (fz, fz - one))
+    keys = [fl.astype(np.int32) for fl in (fx0, fy0, fz0)]
+    if lattice is not None:
+        grads = lattice.corners(keys)
+    else:
+        with np.errstate(over="ignore"):
+            ukeys = [k.view(_U32) for k in keys]
+            start = [(k + _INIT3, k + _U32(_INIT3 + 1)) for k in ukeys]
+        grads = _corner_gradients_hashed(ukeys, start, n, *(np.empty(n, _U32) for _ in range(5)))
+    corner = {}
+    for (i, j, k), hi in grads.items():
+        corner[i, j, k] = _GX[hi] * offs[0][i] + _GY[hi] * offs[1][j] + _GZ[hi] * offs[2][k]
     # x first (4 lerps), then y (2), then z (1), as the SIMD CPU kernel does.
     x00 = _lerp(corner[0, 0, 0], corner[1, 0, 0], u)
     x10 = _lerp(corner[0, 1, 0], corner[1, 1, 0], u)
@@ -185,11 +225,26 @@ def _pool():
     return _POOL
 
 
+def _lattice_for(xf, yf, zf):
+    """A :class:`_LatticeTable` when the points' lattice box is small enough to pay off."""
+    count = xf.shape[0]
+    if count < 4096:
+        return None
+    lo = [int(np.floor(v.min())) for v in (xf, yf, zf)]
+    hi = [int(np.floor(v.max())) + 1 for v in (xf, yf, zf)]
+    shape = tuple(h - l + 1 for l, h in zip(lo, hi))
+    volume = shape[0] * shape[1] * shape[2]
+    if volume > min(count // 2, 1 << 24):
+        return None
+    return _LatticeTable(lo, shape)
+
+
 def perlin3(x, y, z) -> np.ndarray:
     """Raw 3-D Perlin value (no scale, no wrap), float32, magnitude ≲ 1.
 
     Evaluated in cache-sized chunks, on a thread pool for large inputs (numpy
-    releases the GIL), bit-identical to the straightforward formulation.
+    releases the GIL); lattice hashes are looked up from a table when the
+    points span few lattice cells. Bit-identical to the plain formulation.
     """
     x, y, z = np.broadcast_arrays(np.asarray(x, dtype=_F32), np.asarray(y, dtype=_F32),
                                   np.asarray(z, dtype=_F32))
@@ -197,10 +252,11 @@ def perlin3(x, y, z) -> np.ndarray:
     xf, yf, zf = (np.ascontiguousarray(v).reshape(-1) for v in (x, y, z))
     count = xf.shape[0]
     out = np.empty(count, _F32)
+    lattice = _lattice_for(xf, yf, zf)
 
     def work(lo):
         hi = min(lo + _CHUNK, count)
-        out[lo:hi] = _perlin3_chunk(xf[lo:hi], yf[lo:hi], zf[lo:hi])
+        out[lo:hi] = _perlin3_chunk(xf[lo:hi], yf[lo:hi], zf[lo:hi], lattice)
 
     starts = range(0, count, _CHUNK)
     if count > 2 * _CHUNK:

@@ -60,3 +60,14 @@ def test_wrap_is_identity_below_1e5_and_shifts_half_cell_above_1e6():
     w = noise.wrap_coordinate(p)
     assert w[0] == p[0] and w[1] == p[1]
     assert w[2] == np.float32(0.5) and w[3] == np.float32(0.5)
+
+
+def test_lattice_table_path_is_bit_identical_to_hashing():
+    rng = np.random.default_rng(3)
+    p = rng.uniform(-20, 20, (50000, 3)).astype(np.float32)
+    x, y, z = (np.ascontiguousarray(p[:, k]) for k in range(3))
+    table = noise._lattice_for(x, y, z)
+    assert table is not None
+    np.testing.assert_array_equal(noise._perlin3_chunk(x, y, z, table), noise._perlin3_chunk(x, y, z))
+    wide = rng.uniform(-5000, 5000, (50000, 3)).astype(np.float32)
+    assert noise._lattice_for(*(np.ascontiguousarray(wide[:, k]) for k in range(3))) is None
