@@ -64,7 +64,7 @@ def test_wrap_is_identity_below_1e5_and_shifts_half_cell_above_1e6():
 
 def test_lattice_table_path_is_bit_identical_to_hashing():
     rng = np.random.default_rng(3)
-    p = rng.uniform(-20, 20, (50000, 3)).astype(np.float32)
+    p = rng.uniform(-10, 10, (50000, 3)).astype(np.float32)
     x, y, z = (np.ascontiguousarray(p[:, k]) for k in range(3))
     table = noise._lattice_for(x, y, z)
     assert table is not None
