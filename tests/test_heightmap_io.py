@@ -933,3 +933,17 @@ def test_package_exports():
     for name in ("FORMATS", "detect_format", "load_heightmap", "save_heightmap", "fill_nodata",
                  "atomic_write_bytes", "atomic_output"):
         assert hasattr(hio, name)
+
+
+def test_fill_nodata_near_the_float32_limit_stays_finite():
+    """Regression (found by tests/test_fuzz.py): neighbours near 1.9e38 summed to inf."""
+    from rtc_terrain.terrain_model.heightmap_io import fill_nodata
+
+    h = np.array([[0.0, 0.0], [1.85608549e38, np.inf]], np.float32)
+    filled, count = fill_nodata(h, np.zeros(h.shape, bool))
+    assert count == 1 and np.all(np.isfinite(filled))
+    assert filled[0, 0] == 0 and filled[1, 0] == np.float32(1.85608549e38)
+    big = np.full((5, 5), 3.0e38, np.float32)
+    big[2, 2] = np.nan
+    out, _ = fill_nodata(big, np.zeros(big.shape, bool))
+    assert np.isfinite(out[2, 2]) and abs(out[2, 2] / 3.0e38 - 1) < 1e-6

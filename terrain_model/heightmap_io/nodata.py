@@ -220,8 +220,15 @@ def fill_nodata(heights: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, int]
     c0, c1 = max(0, c0 - margin), min(h.shape[1], c1 + margin)
 
     box = out[r0:r1, c0:c1]
-    work = np.ascontiguousarray(box)  # the box itself when it spans whole rows
-    _push_pull(work, ~m[r0:r1, c0:c1])  # fills ``work`` in place
-    if work is not box:
-        box[...] = work
+    valid = ~m[r0:r1, c0:c1]
+    # The pyramid sums values in float32: near float32's limit (|h| ≳ 1e37) they
+    # would overflow to inf. Work on values scaled by a power of two (exact) so
+    # that the largest is ≤ 1, and put only the filled samples back.
+    peak = float(np.max(np.abs(box[valid]))) if valid.any() else 0.0
+    exponent = int(np.frexp(peak)[1]) if peak > 1.0e30 else 0
+    work = np.ascontiguousarray(box if exponent == 0 else np.ldexp(box, -exponent).astype(np.float32))
+    _push_pull(work, valid)  # fills ``work`` in place
+    holes = m[r0:r1, c0:c1]
+    filled = work if exponent == 0 else np.ldexp(work, exponent).astype(np.float32)
+    box[holes] = filled[holes]
     return out, count
