@@ -127,6 +127,7 @@ def run_variant(variant: str, path: str, n: int) -> dict:
     gc.collect()
     rss0 = _status_kb("VmRSS")
     reset = _reset_peak()
+    c0 = time.process_time()
     t0 = time.perf_counter()
     if variant == "floor":
         heights = np.fromfile(path, dtype="<u2").reshape(n, n)
@@ -147,11 +148,13 @@ def run_variant(variant: str, path: str, n: int) -> dict:
     else:
         raise ValueError(variant)
     seconds = time.perf_counter() - t0
+    cpu_seconds = time.process_time() - c0
     hwm = _status_kb("VmHWM")
     if count != n * n:
         raise RuntimeError(f"{variant}: {count} vertices, expected {n * n}")
     return {
         "seconds": seconds,
+        "cpu_seconds": cpu_seconds,
         "peak_plus_mb": (hwm - rss0) / 1024.0 if reset else float("nan"),
         "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }

@@ -9,8 +9,13 @@
    here, with the model's :class:`~..terrain_model.errors.RTCError`
    subclasses, before Blender's data is touched;
 2. then create, in this order: the terrain material ("RTC Terrain",
-   ``shading="lit"``, ambient from the lighting), the terrain object ("RTC
-   Terrain"), camera, sun, world and render settings.
+   ``shading="lit"``, ambient from the lighting — none with a physical sky,
+   which lights the terrain itself), the terrain object ("RTC Terrain"),
+   camera, sun, world, the effects the scene asks for (``effects.py``:
+   physical sky in the world, haze blend in the materials or a haze volume,
+   water plane) and render settings (a glossy bounce only with water).
+   Effect objects of an earlier build that the scene no longer asks for are
+   removed.
 
 If anything in step 2 raises, every datablock created since the build began
 is removed again (the pre-existing ones were only refilled in place), so a
@@ -27,12 +32,15 @@ import math
 from dataclasses import dataclass, field
 
 import bpy
+from mathutils import Vector
 
+from ..terrain_model.effects import EffectsPlan, plan_effects
 from ..terrain_model.errors import SceneValidationError
 from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.plan import ScenePlan
 from ..terrain_model.scene import Scene, validate_scene
 from ..terrain_model.terrain import decimate, lighting_for, load_terrain, plan_for
+from . import effects as _effects
 from . import mesh as _mesh
 from .datablocks import PREFIX, is_rtc, remove_unused_rtc_groups, tag
 from .scene_setup import setup_camera, setup_render, setup_sun, setup_world
@@ -67,6 +75,12 @@ class BuildResult:
     decimation_rms_m: float = 0.0
     """RMS height error of the decimation (metres; 0 without)."""
     warnings: list = field(default_factory=list)
+    effects: EffectsPlan | None = None
+    """The compiled effects section (sky, haze, water: None when off)."""
+    water: object = None
+    """bpy.types.Object "RTC Water", or None."""
+    haze: object = None
+    """bpy.types.Object "RTC Haze" (volume haze), or None."""
 
     @property
     def terrain_object(self):
@@ -135,12 +149,17 @@ def _material(plan: ScenePlan, ambient_rgb, material_builder):
         bpy.data.materials.remove(old)
         mat.name = MATERIAL_NAME
     tag(mat)
+    # whatever builder made it: its ambient emission is no light (material.no_light_sampling)
+    from .material import no_light_sampling
+
+    no_light_sampling(mat)
     return mat
 
 
 def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None,
                 resolution: tuple | None = None, method: str = "vertices",
-                diffuse_bounces: int | None = None, material_builder=None) -> BuildResult:
+                diffuse_bounces: int | None = None, material_builder=None,
+                heightmap: Heightmap | None = None) -> BuildResult:
     """Build (or rebuild in place) the whole scene; see the module docstring.
 
     Parameters
@@ -158,6 +177,10 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
         Light path override (``scene_setup.setup_render``; default 1).
     material_builder : callable, optional
         Replaces ``material.build_terrain_material`` (same signature) — for tests.
+    heightmap : Heightmap, optional
+        Use this terrain instead of loading/generating ``scene_spec.terrain``
+        (taken as is: no decimation, RMS 0) — for tests such as the hard-case
+        matrix, like ``rsl_export.export_scene(heightmap=...)``.
 
     Raises
     ------
@@ -172,11 +195,13 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
         raise SceneValidationError("samples", samples, "must be an integer ≥ 1")
     if resolution is not None and (len(resolution) != 2 or min(int(v) for v in resolution) < 1):
         raise SceneValidationError("resolution", resolution, "must be (width, height) ≥ 1")
-    hm, rms = load_scene_terrain(scene_spec)
+    hm, rms = load_scene_terrain(scene_spec) if heightmap is None else (heightmap, 0.0)
     _mesh._check_shape(hm)
     plan = _plan(scene_spec, hm)
     lighting = lighting_for(scene_spec)
-    ambient_rgb = tuple(float(v) for v in lighting.ambient)
+    fx = plan_effects(scene_spec, hm)
+    # a physical sky lights the terrain itself: the layers' ambient emission would count it twice
+    ambient_rgb = (0.0, 0.0, 0.0) if fx.world_lights else tuple(float(v) for v in lighting.ambient)
     warnings = list(dict.fromkeys([*hm.notes, *plan.warnings]))
     t = scene_spec.terrain
     render_faces = (hm.rows - 1) * (hm.cols - 1) * 4 ** t.subdivision_render
@@ -185,11 +210,6 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
             f"terrain.subdivision_render: {t.subdivision_render} levels on a {hm.cols}×{hm.rows} "
             f"map make {render_faces / 1e6:.0f} M faces at render time (several GB); "
             "lower it or set terrain.decimate")
-    e = scene_spec.effects
-    for flag, what in ((e.sky.kind != "colour", "effects.sky.kind 'physical'"),
-                       (e.haze.enabled, "effects.haze"), (e.water.enabled, "effects.water")):
-        if flag:
-            warnings.append(f"{what} is not built by build_scene yet; rendering without it")
 
     # ---- create: bpy ----------------------------------------------------------------
     bpy_scene = bpy_scene if bpy_scene is not None else bpy.context.scene
@@ -206,9 +226,23 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
         _mesh.assign_material(terrain, material)
         camera = setup_camera(scene_spec, hm, bpy_scene, terrain_object=terrain)
         sun = setup_sun(scene_spec, bpy_scene, terrain_object=terrain, heightmap=hm)
-        world = setup_world(scene_spec, bpy_scene)
+        toward_sun = sun.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))
+        world = setup_world(scene_spec, bpy_scene, sun_direction=tuple(toward_sun),
+                            reflections=fx.water is not None, haze=fx.haze)
+        water = haze = None
+        wanted = _effects.effect_objects(fx)
+        _effects.remove_effect_objects([n for n, want in wanted.items() if not want])
+        if fx.haze is not None and fx.haze.method == "depth":
+            if not _effects.add_haze_blend(material, fx.haze):
+                warnings.append("effects.haze: the terrain material has no linked output; "
+                                "no haze blend added")
+        if fx.haze is not None and fx.haze.method == "volume":
+            haze = _effects.build_haze_volume(fx.haze, bpy_scene, terrain_object=terrain)
+        if fx.water is not None:
+            water = _effects.build_water(fx.water, bpy_scene, terrain_object=terrain, haze=fx.haze)
         kw = {} if diffuse_bounces is None else {"diffuse_bounces": diffuse_bounces}
-        warnings += setup_render(scene_spec, bpy_scene, samples=samples, resolution=resolution, **kw)
+        warnings += setup_render(scene_spec, bpy_scene, samples=samples, resolution=resolution,
+                                 glossy_bounces=1 if fx.water is not None else 0, **kw)
         bpy_scene["rtc_scene_name"] = scene_spec.name
         bpy_scene["rtc_generated"] = True
     except BaseException:
@@ -218,5 +252,6 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
     if not math.isfinite(rms):
         rms = 0.0
     return BuildResult(terrain=terrain, material=material, camera=camera, sun=sun, world=world,
-                       heightmap=hm, plan=plan, decimation_rms_m=float(rms), warnings=warnings)
+                       heightmap=hm, plan=plan, decimation_rms_m=float(rms), warnings=warnings,
+                       effects=fx, water=water, haze=haze)
 

@@ -4,7 +4,8 @@
 
 A Bump node with Strength 1, Distance = Size (metres, world units), Invert off
 and — where the socket exists (Blender ≥ 4.5) — Filter Width set explicitly to
-:data:`FILTER_WIDTH` pixels. Height must be fed by the layer's bump turbulence
+:data:`FILTER_WIDTH` pixels (older Cycles uses a fixed step instead:
+:func:`cycles_filter_width`). Height must be fed by the layer's bump turbulence
 (``BumpPlan.turbulence``: mimic·f and bumpiness·a are already folded into its
 frequency/amplitude). Blender flattens groups before Cycles sees the graph, so
 Cycles' three evaluations of the Height sub-graph (at P and two offset points)
@@ -29,6 +30,20 @@ from .datablocks import (FLOAT, PREFIX, VECTOR, ensure_interface, get_or_create_
 GROUP_NAME = f"{PREFIX}Bump"
 #: Bump node Filter Width (pixels; Blender ≥ 4.5) — Blender's default, set explicitly.
 FILTER_WIDTH = 0.1
+
+
+def cycles_filter_width(version=None) -> float:
+    """The finite-difference step Cycles' Bump uses, in pixel footprints (cycles-nodes.md §7).
+
+    :data:`FILTER_WIDTH` from Blender 4.5 on (the group sets the socket), a fixed 0.1 in
+    4.4 and a fixed 1.0 — a whole pixel footprint — in 4.2 – 4.3, where the node has no
+    Filter Width socket. ``version`` defaults to ``bpy.app.version``.
+    """
+    v = tuple(bpy.app.version if version is None else version)[:2]
+    if v >= (4, 5):
+        return FILTER_WIDTH
+    return 0.1 if v >= (4, 4) else 1.0
+
 
 INTERFACE = (
     inp("Height", FLOAT, 0.0, description="Bump turbulence T_b(P)"),

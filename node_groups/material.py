@@ -374,9 +374,26 @@ def build_terrain_material(plan: ScenePlan, *, name: str = "RTC Terrain",
     restored, lost = _restore_links(tree, saved)
     mat["rtc_rebuild_report"] = json.dumps({"restored": restored, "lost": lost})
     mat["rtc_shading"] = shading
+    no_light_sampling(mat)
     tag(mat)
     remove_unused_rtc_groups()
     return mat
+
+
+def no_light_sampling(material) -> None:
+    """Never sample the material's emission as a light.
+
+    The ambient term (and the haze's depth blend) is an emission that stands
+    for light already counted, not a lamp. With Cycles' default ("Auto")
+    every emissive triangle of the terrain goes into the light tree, whose
+    build evaluates the shader per triangle: measured 7.9–10.2 s against
+    1.1–1.4 s for an 80×50, 4-sample render of the 129² lake scene
+    (benchmarks/bench_effects.py). The emission still shows to camera and
+    bounce rays, so the expected image is the same.
+    """
+    mc = getattr(material, "cycles", None)
+    if mc is not None and hasattr(mc, "emission_sampling"):
+        mc.emission_sampling = "NONE"
 
 
 def rebuild_report(material) -> dict:

@@ -26,7 +26,9 @@ defaults changed between Blender 4.2 and 5.0:
 * Light paths: the RTC model is local illumination — Ct·(Ka·ambient + Kd·diffuse)
   — where the ambient term is an emission in the material and the world
   lights nothing. So glossy, transmission, volume and transparent bounces are
-  0 and caustics are off; **one diffuse bounce** (``max_bounces`` 1) is kept
+  0 and caustics are off — unless an effect needs one: water adds one glossy
+  bounce (its reflections); nothing else does (the haze volume is single
+  scattering, lit directly). **One diffuse bounce** (``max_bounces`` 1) is kept
   by default: sunlight reflected once off the terrain into its own shadows
   and valleys, the physically based part of what RenderMan's ``ambient()``
   stood in for, at little cost. Pass ``diffuse_bounces=0`` for the thesis's
@@ -47,6 +49,8 @@ from ..terrain_model.colour import srgb_to_linear
 from ..terrain_model.errors import RTCError
 from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.terrain import sun_direction, terrain_height_at
+
+sun_direction_of = sun_direction
 from .datablocks import is_rtc, tag
 
 __all__ = ["setup_camera", "setup_sun", "setup_world", "setup_render", "camera_matrix_local",
@@ -219,16 +223,33 @@ def setup_sun(scene_spec, bpy_scene=None, *, terrain_object=None, heightmap: Hei
 # world
 # ---------------------------------------------------------------------------
 
-def setup_world(scene_spec, bpy_scene=None, *, name: str = WORLD_NAME):
-    """The world "RTC World": background = ambient colour (linear) × strength.
+def setup_world(scene_spec, bpy_scene=None, *, name: str = WORLD_NAME, sun_direction=None,
+                reflections: bool = False, haze=None):
+    """The world "RTC World".
 
-    Visible to camera rays only: the material adds the ambient term itself
-    (Ka·ambient·Ct emission per layer), so the world must not light the
-    terrain — diffuse, glossy, transmission and volume-scatter visibility
-    are off and the world is not sampled as a light.
+    Colour sky (``effects.sky.kind == "colour"``, the thesis's set-up):
+    background = ambient colour (linear) × strength, visible to camera rays
+    only: the material adds the ambient term itself (Ka·ambient·Ct emission
+    per layer), so the world must not light the terrain — diffuse,
+    transmission and volume-scatter visibility are off and the world is not
+    sampled as a light. With ``reflections`` (water) glossy rays see it too.
+
+    Physical sky: ``RTC Sky`` (``effects.add_sky``) feeds the background; its
+    sun sits at ``sun_direction`` (world, towards the sun; default: the
+    model's sun on an unrotated terrain). The world then lights everything
+    (all visibility on, sampled as a light with a 256² importance map) and the
+    materials leave out their ambient emission (``build.build_scene``).
+    With ``haze`` (a ``HazePlan``) the background below the horizon is the
+    haze's radiance (``effects.add_horizon_haze``). The world never has a
+    volume (``effects`` explains why).
     """
+    from ..terrain_model.effects import SKY_MEAN_RADIANCE, SkyPlan, sky_background_strength
+    from .effects import SKY_MAP_RESOLUTION, add_horizon_haze, add_sky
+
     bpy_scene = _scene(bpy_scene)
     amb = scene_spec.ambient
+    sky_spec = scene_spec.effects.sky
+    physical = sky_spec.kind == "physical"
     world = bpy.data.worlds.get(name)
     if world is None:
         world = bpy.data.worlds.new(name)
@@ -251,18 +272,35 @@ def setup_world(scene_spec, bpy_scene=None, *, name: str = WORLD_NAME):
     out.is_active_output = True
     tree.links.new(bg.outputs["Background"], out.inputs["Surface"])
     world.color = tuple(c * float(amb.strength) for c in rgb)   # viewport (Workbench/EEVEE) colour
+    sky_node = None
+    if physical:
+        s = scene_spec.sun
+        if sun_direction is None:
+            sun_direction = sun_direction_of(s.azimuth_deg, s.elevation_deg)
+        strength = sky_background_strength(sky_spec.strength, s.strength, s.elevation_deg)
+        sky_node = add_sky(tree, SkyPlan(strength, np.zeros(3)),
+                           tuple(float(v) for v in sun_direction), bg)
+        world.color = tuple(float(v) * strength for v in SKY_MEAN_RADIANCE[4][1])
+    if haze is not None:
+        add_horizon_haze(tree, haze, bg, out, sky_node=sky_node if physical else None)
     # Assign first: Cycles' update callbacks of the settings below read context.scene.world.
     bpy_scene.world = world
 
     vis = getattr(world, "cycles_visibility", None)
     if vis is not None:
-        for flag, value in (("camera", True), ("diffuse", False), ("glossy", False),
-                            ("transmission", False), ("scatter", False)):
+        for flag, value in (("camera", True), ("diffuse", physical),
+                            ("glossy", physical or bool(reflections)),
+                            ("transmission", physical), ("scatter", physical)):
             if hasattr(vis, flag):
                 setattr(vis, flag, value)
     wc = getattr(world, "cycles", None)
     if wc is not None and hasattr(wc, "sampling_method"):
-        wc.sampling_method = "NONE"      # never sampled as a light (it lights nothing)
+        if physical:
+            wc.sampling_method = "MANUAL"
+            if hasattr(wc, "sample_map_resolution"):
+                wc.sample_map_resolution = SKY_MAP_RESOLUTION
+        else:
+            wc.sampling_method = "NONE"      # never sampled as a light (it lights nothing)
     return world
 
 
@@ -292,7 +330,8 @@ def _denoiser_available(cycles, wanted: str) -> bool:
 
 
 def setup_render(scene_spec, bpy_scene=None, *, samples: int | None = None,
-                 resolution: tuple | None = None, diffuse_bounces: int = DIFFUSE_BOUNCES) -> list:
+                 resolution: tuple | None = None, diffuse_bounces: int = DIFFUSE_BOUNCES,
+                 glossy_bounces: int = 0, volume_bounces: int = 0) -> list:
     """Cycles settings for the scene (every one explicit; see the module docstring).
 
     Parameters
@@ -305,6 +344,9 @@ def setup_render(scene_spec, bpy_scene=None, *, samples: int | None = None,
         (width, height) in pixels; overrides the image section.
     diffuse_bounces : int
         1 by default; 0 for strictly local lighting.
+    glossy_bounces, volume_bounces : int
+        0 by default; ``build_scene`` asks for a glossy bounce when the scene
+        has water. ``max_bounces`` is the largest of the three.
 
     Returns
     -------
@@ -367,11 +409,13 @@ def setup_render(scene_spec, bpy_scene=None, *, samples: int | None = None,
 
     # light paths: what a diffuse terrain under a sun needs
     db = int(diffuse_bounces)
-    c.max_bounces = db
+    gb = int(glossy_bounces)
+    vb = int(volume_bounces)
+    c.max_bounces = max(db, gb, vb)
     c.diffuse_bounces = db
-    c.glossy_bounces = 0
+    c.glossy_bounces = gb
     c.transmission_bounces = 0
-    c.volume_bounces = 0
+    c.volume_bounces = vb
     c.transparent_max_bounces = 0
     _set(c, "min_light_bounces", 0)
     _set(c, "min_transparent_bounces", 0)

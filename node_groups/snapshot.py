@@ -13,6 +13,8 @@
 * socket keys are names, with ``[k]`` appended where several enabled
   sockets of a node share a name (Math's "Value", Mix Shader's "Shader");
   identifiers are not used (group sockets' identifiers are generated);
+  names that Blender renamed between 4.2 and 5.0 are written with their 5.0
+  name (:data:`SOCKET_NAME_ALIASES`);
 * links are ``[from node, from socket, to node, to socket]``, sorted;
 * floats are rounded to 6 significant digits;
 * RTC groups (tagged ``rtc_generated``) reached from the material are dumped
@@ -48,12 +50,22 @@ def _round(v):
         return str(v)
 
 
+#: Socket names that changed between Blender versions → the 5.0 name, so one
+#: snapshot serves every supported version (Blender 4.2 still calls the Noise
+#: Texture's and the Mix Shader's "Factor" "Fac"; the identifier is "Fac" in both).
+SOCKET_NAME_ALIASES = {"Fac": "Factor"}
+
+
+def _name(s) -> str:
+    return SOCKET_NAME_ALIASES.get(s.name, s.name)
+
+
 def _key(sockets, s):
-    same = [x for x in sockets if x.enabled and x.name == s.name]
+    same = [x for x in sockets if x.enabled and _name(x) == _name(s)]
     if len(same) <= 1:
-        return s.name
+        return _name(s)
     ptr = s.as_pointer()
-    return f"{s.name}[{[x.as_pointer() for x in same].index(ptr)}]"
+    return f"{_name(s)}[{[x.as_pointer() for x in same].index(ptr)}]"
 
 
 class _Defaults:

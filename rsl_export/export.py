@@ -5,8 +5,9 @@ command line (``rtc.py export-rsl SCENE --out DIR``: the CLI calls
 :func:`add_cli_arguments` and :func:`run_cli`).
 
 The folder receives ``setting.h``, ``turbulence.h``, ``colour.h``,
-``bump_mapping.h``, ``resolve_function.h``, ``terrain_shader.sl`` and
-``terrain.rib``. They are written into a temporary folder first and moved
+``bump_mapping.h``, ``resolve_function.h``, ``terrain_shader.sl``, the effect
+shaders the scene uses (``rtc_haze.sl`` for haze, ``rtc_water.sl`` for water;
+see ``effects.py``) and ``terrain.rib``. They are written into a temporary folder first and moved
 into place only when all are complete, so a failure leaves nothing half
 written.
 """
@@ -21,19 +22,27 @@ import tempfile
 
 import numpy as np
 
+from ..terrain_model.effects import plan_effects
 from ..terrain_model.errors import RTCError
 from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.scene import Scene, validate_scene
 from ..terrain_model.terrain import decimate as decimate_heightmap
 from ..terrain_model.terrain import load_terrain, plan_for
+from .effects import effect_files, render_effect_shaders
 from .modules import MODULE_FILES, layer_symbols, shader_parameters
 from .rib_writer import RIB_FILE, write_rib
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
 
 __all__ = ["export_scene", "add_cli_arguments", "run_cli", "EXPORT_FILES", "ExportError"]
 
-#: Every file an export writes, in this order.
+#: Every file an export of a scene without effects writes, in this order (effect shaders
+#: come between the modules and the RIB: :func:`export_files`).
 EXPORT_FILES = MODULE_FILES + (RIB_FILE,)
+
+
+def export_files(fx) -> tuple:
+    """The files an export writes for the effects plan ``fx``, in order."""
+    return MODULE_FILES + effect_files(fx) + (RIB_FILE,)
 
 #: Up to this many samples the RIB notes the decimation's RMS height error
 #: (``terrain.decimate`` re-interpolates the whole map in float64 to measure it).
@@ -75,9 +84,13 @@ def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:
     return False
 
 
-def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version) -> None:
+def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx) -> None:
     symbols = layer_symbols(plan)
     write_shader_modules(folder, plan, scene_name=scene.name, version=version)
+    for name, text in render_effect_shaders(scene, fx, scene_name=scene.name,
+                                            version=version).items():
+        with open(folder / name, "w", encoding="ascii", newline="\n") as fh:
+            fh.write(text)
     note = ""
     if factor > 1 and heightmap.rows * heightmap.cols <= _RMS_LIMIT:
         # terrain.decimate keeps the same samples; it also measures what dropping them costs
@@ -85,7 +98,7 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version) ->
         note = f"decimation height RMS error {rms:.4g} m"
     with open(folder / RIB_FILE, "w", encoding="ascii", newline="\n", buffering=1 << 20) as fh:
         write_rib(fh, scene, heightmap, plan, shader_parameters(plan, symbols), version=version,
-                  decimate=factor, decimation_note=note)
+                  decimate=factor, decimation_note=note, effects=fx)
 
 
 def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
@@ -114,7 +127,8 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     Returns
     -------
     list of pathlib.Path
-        The written files, in :data:`EXPORT_FILES` order.
+        The written files, in :func:`export_files` order (:data:`EXPORT_FILES`
+        for a scene without effects).
     """
     out_dir = pathlib.Path(os.fspath(out_dir))
     validate_scene(scene)
@@ -128,6 +142,8 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         raise ExportError(out_dir, "the heightmap holds non-finite heights",
                           "fill or reject no-data samples when loading it")
     plan = plan_for(scene, hm)
+    fx = plan_effects(scene, hm)
+    names = export_files(fx)
     version = rtc_version()
 
     parent = out_dir.parent
@@ -139,7 +155,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         raise ExportError(out_dir, f"cannot create a temporary folder: {exc.strerror or exc}") from None
     try:
         try:
-            _write_all(tmp, scene, hm, plan, factor, version)
+            _write_all(tmp, scene, hm, plan, factor, version, fx)
         except ValueError as exc:
             raise ExportError(out_dir, str(exc)) from None
         except OSError as exc:
@@ -147,11 +163,11 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         if not exists:
             try:
                 os.rename(tmp, out_dir)      # the whole folder appears at once
-                return [out_dir / name for name in EXPORT_FILES]
+                return [out_dir / name for name in names]
             except OSError:
                 # Someone created the folder meanwhile: check it again, then move file by file.
                 _check_folder(out_dir, overwrite)
-        for name in EXPORT_FILES:
+        for name in names:
             target = out_dir / name
             if target.is_dir():
                 raise ExportError(target, "is a folder; cannot replace it with an exported file")
@@ -160,7 +176,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
             except OSError as exc:
                 raise ExportError(target, f"cannot move the finished file into place: "
                                   f"{exc.strerror or exc}") from None
-        return [out_dir / name for name in EXPORT_FILES]
+        return [out_dir / name for name in names]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -195,6 +211,7 @@ def run_cli(args, stdout=None, stderr=None) -> int:
         return 1
     for path in files:
         print(path, file=stdout)
-    print(f"compile and render:  cd {files[0].parent} && aqsl -I. terrain_shader.sl && aqsis terrain.rib",
-          file=stdout)
+    extra = "".join(f"aqsl {f.name} && " for f in files if f.name.startswith("rtc_"))
+    print(f"compile and render:  cd {files[0].parent} && {extra}aqsl -I. terrain_shader.sl && "
+          "aqsis terrain.rib", file=stdout)
     return 0

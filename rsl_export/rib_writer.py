@@ -230,14 +230,19 @@ def _patch_rows(heightmap: Heightmap, decimate: int):
 
 def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameters, *,
               version: str, decimate: int = 1, decimation_note: str = "",
-              display_file: str = IMAGE_FILE, shader: str = SHADER_NAME) -> None:
+              display_file: str = IMAGE_FILE, shader: str = SHADER_NAME, effects=None) -> None:
     """Write the RIB scene to the text file ``fh``, streaming the patch mesh row by row.
 
     ``heightmap`` is the terrain as Cycles sees it (z is measured from its
     lowest sample); ``decimate`` keeps every n-th sample for the patch mesh
     only. ``parameters`` are the shader's :class:`ShaderParameter` list. A non-finite
     height raises ValueError when its row is reached (``export_scene`` checks first).
+    ``effects`` (an ``EffectsPlan``) adds the haze ``Atmosphere``, the water
+    ``Polygon`` and, for a physical sky, an ambient light of the sky's mean
+    radiance (``effects.py``).
     """
+    from .effects import ambient_for_sky, atmosphere_request, water_polygon
+
     rows, cols = heightmap.heights.shape
     if rows < 2 or cols < 2:
         raise ValueError(f"the heightmap is {cols}×{rows} samples; a patch mesh needs at least 2×2")
@@ -257,6 +262,12 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     sun_dir = sun_direction(scene.sun.azimuth_deg, scene.sun.elevation_deg)
     sun_rgb = srgb_to_linear(scene.sun.colour)
     amb_rgb = srgb_to_linear(scene.ambient.colour)
+    amb_strength = float(scene.ambient.strength)
+    amb_note = f"colour (linear) x strength {format_float(scene.ambient.strength)}"
+    sky_ambient = ambient_for_sky(scene, effects) if effects is not None else None
+    if sky_ambient is not None:
+        amb_strength, amb_rgb = sky_ambient
+        amb_note = "the physical sky's mean radiance (the sky itself is not exported)"
 
     xs, ys, _, _ = control_point_grid(heightmap, decimate)
     nu, nv = len(xs) + 2, len(ys) + 2
@@ -283,14 +294,16 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     w("# world-to-camera = diag(1, 1, -1) * inverse(Blender camera matrix), row-vector form\n")
     w(f"Transform {_array(transform.ravel())}\n")
     w("WorldBegin\n")
-    w(f"  # ambient: colour (linear) x strength {format_float(scene.ambient.strength)}\n")
-    w(f"  LightSource \"ambientlight\" 1 \"intensity\" [{format_float(scene.ambient.strength)}] "
+    w(f"  # ambient: {amb_note}\n")
+    w(f"  LightSource \"ambientlight\" 1 \"intensity\" [{format_float(amb_strength)}] "
       f"\"lightcolor\" {_array(amb_rgb)}\n")
     w(f"  # sun: azimuth {format_float(scene.sun.azimuth_deg)} deg, elevation "
       f"{format_float(scene.sun.elevation_deg)} deg; intensity = strength "
       f"{format_float(scene.sun.strength)} / pi\n")
     w(f"  LightSource \"distantlight\" 2 \"intensity\" [{format_float(scene.sun.strength / math.pi)}] "
       f"\"lightcolor\" {_array(sun_rgb)} \"from\" {_array(sun_dir)} \"to\" [0 0 0]\n")
+    for line in (atmosphere_request(effects) if effects is not None else []):
+        w(line + "\n")
     w("  AttributeBegin\n")
     w(f"    Surface {rib_string(shader)}\n")
     for p in parameters:
@@ -309,4 +322,6 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
         w("\n")
     w("    ]\n")
     w("  AttributeEnd\n")
+    for line in (water_polygon(effects) if effects is not None else []):
+        w(line + "\n")
     w("WorldEnd\n")

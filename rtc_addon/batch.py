@@ -106,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     pv.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     pv.add_argument("--overwrite", action="store_true", help="replace existing output files")
     pv.set_defaults(func=cmd_preview)
+    _load_optional_subcommands()
     for hook in SUBCOMMAND_HOOKS:
         hook(parser)
     return parser
@@ -114,6 +115,21 @@ def build_parser() -> argparse.ArgumentParser:
 #: Callables ``hook(parser)`` run by :func:`build_parser`; each adds subcommands
 #: with :func:`add_subcommand` (how e.g. ``export-rsl`` plugs in).
 SUBCOMMAND_HOOKS: list = []
+
+
+def _load_optional_subcommands() -> None:
+    """Import ``farm.cli`` (it adds itself to :data:`SUBCOMMAND_HOOKS`) when the ``farm``
+    package is present (it is not in the extension zip) and dask.distributed is installed."""
+    import importlib
+    import importlib.util
+
+    if importlib.util.find_spec("distributed") is None:
+        return
+    try:
+        importlib.import_module("..farm.cli", __package__)
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__package__.rpartition('.')[0]}.farm":
+            raise
 
 
 def add_subcommand(parser, name: str, func, **kwargs) -> argparse.ArgumentParser:

@@ -178,7 +178,9 @@ def effective_mask(context, entry=None) -> np.ndarray:
     root = props_to_root(props)
     for e in iter_preorder(root):
         e.layer.enabled = True
-    plan = plan_scene(root, entry["range_m"], entry["max_coord"])
+    w = props.effects.water        # "above_water" limits are measured from its level
+    level = float(w.level) * (entry["range_m"] if w.level_unit == "ratio" else 1.0)
+    plan = plan_scene(root, entry["range_m"], entry["max_coord"], water_level_m=level)
     index = min(max(props.active_layer_index, 0), len(plan.layers) - 1)
     eff = None
     i = index

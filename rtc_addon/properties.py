@@ -33,6 +33,7 @@ from bpy.types import PropertyGroup
 
 from ..terrain_model.generators import GENERATOR_PARAMS, KINDS
 from ..terrain_model.heightmap_io import FORMATS
+from ..terrain_model.layers import LEVEL_UNITS
 
 #: Key of the ID property holding the exact (double) model values of a group's floats.
 EXACT_KEY = "rtc_exact"
@@ -128,7 +129,9 @@ class RTC_ConditionSettings(PropertyGroup):
         name="Height Unit",
         items=[("metres", "Metres", "Heights in metres above the terrain's lowest point"),
                ("ratio", "Ratio", "Heights as a ratio of the terrain's height range "
-                                  "(0 = lowest, 1 = highest)")],
+                                  "(0 = lowest, 1 = highest)"),
+               ("above_water", "Above Water", "Heights in metres above the water level "
+                                              "(Effects › Water; negative = below it)")],
         default="metres", update=_preview_update)
     use_min_height: BoolProperty(name="Min Height", default=False, update=_preview_update)
     min_height: FloatProperty(name="Min Height", description="Lowest height the layer shows at",
@@ -356,21 +359,45 @@ class RTC_ImageSettings(PropertyGroup):
 
 class RTC_SkySettings(PropertyGroup):
     kind: EnumProperty(name="Sky", items=[("colour", "Colour", "The ambient colour as background"),
-                                          ("physical", "Physical", "A physical sky")],
+                                          ("physical", "Physical",
+                                           "A physical sky with the sun's position; it lights "
+                                           "the terrain instead of the ambient term")],
                        default="colour")
+    strength: FloatProperty(name="Strength",
+                            description="Physical sky brightness relative to the sun "
+                                        "(1 = the physical sky's own balance)",
+                            default=1.0, min=0.0, soft_max=5.0, precision=3)
 
 
 class RTC_HazeSettings(PropertyGroup):
     enabled: BoolProperty(name="Haze", default=False)
     density: FloatProperty(name="Density", description="Extinction per metre", default=0.0005,
                            min=0.0, soft_max=0.1, precision=5)
-    colour: FloatVectorProperty(name="Colour", default=(0.75, 0.8, 0.9), **_COLOUR)
+    colour: FloatVectorProperty(name="Colour", description="Scattering colour of the haze",
+                                default=(0.75, 0.8, 0.9), **_COLOUR)
+    method: EnumProperty(name="Method",
+                         items=[("depth", "Depth Blend", "Blend the surfaces towards the lit haze "
+                                                         "by distance (fast)"),
+                                ("volume", "Volume", "A scattering volume around terrain and "
+                                                     "camera (shadowed, slower, noisier)")],
+                         default="depth")
 
 
 class RTC_WaterSettings(PropertyGroup):
     enabled: BoolProperty(name="Water", default=False)
-    level: FloatProperty(name="Level", default=0.0, precision=3)
-    level_unit: EnumProperty(name="Level Unit", items=_enum(("metres", "ratio")), default="metres")
+    level: FloatProperty(name="Level", description="Above the terrain's lowest point",
+                         default=0.0, precision=3, update=_preview_update)
+    level_unit: EnumProperty(name="Level Unit", items=_enum(LEVEL_UNITS), default="metres",
+                             update=_preview_update)
+    colour: FloatVectorProperty(name="Colour", description="Body colour of the water",
+                                default=(0.06, 0.16, 0.2), **_COLOUR)
+    roughness: FloatProperty(name="Roughness", description="Reflection roughness (0 = mirror)",
+                             default=0.04, min=0.0, max=1.0, precision=3)
+    wave_size_m: FloatProperty(name="Wave Size", description="Height of the wave bump, metres "
+                                                             "(0 = flat)",
+                               default=0.05, min=0.0, soft_max=1.0, precision=3)
+    wave_frequency: FloatProperty(name="Wave Frequency", description="Cycles per metre (> 0)",
+                                  default=0.5, min=1e-9, soft_max=10.0, precision=3)
 
 
 class RTC_EffectsSettings(PropertyGroup):

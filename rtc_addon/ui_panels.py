@@ -279,7 +279,7 @@ class RTC_PT_layer_conditions(_LayerSubPanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.prop(c, "height_unit", expand=True)
         layout = _split(layout)
-        unit = " (ratio)" if c.height_unit == "ratio" else " (m)"
+        unit = {"ratio": " (ratio)", "above_water": " (m above water)"}.get(c.height_unit, " (m)")
         col = layout.column(align=True)
         _toggle_value(col, c, "use_min_height", "min_height", "Min Height" + unit)
         _toggle_value(col, c, "use_max_height", "max_height", "Max Height" + unit)
@@ -373,10 +373,14 @@ class RTC_PT_effects(_RTCPanel, bpy.types.Panel):
         layout = _split(self.layout)
         e = _props(context).effects
         layout.prop(e.sky, "kind")
+        sub = layout.column()
+        sub.active = e.sky.kind == "physical"
+        sub.prop(e.sky, "strength", text="Sky Strength")
         col = layout.column(heading="Haze")
         col.prop(e.haze, "enabled", text="")
         sub = col.column()
         sub.active = e.haze.enabled
+        sub.prop(e.haze, "method")
         sub.prop(e.haze, "density")
         sub.prop(e.haze, "colour")
         col = layout.column(heading="Water")
@@ -385,6 +389,10 @@ class RTC_PT_effects(_RTCPanel, bpy.types.Panel):
         sub.active = e.water.enabled
         sub.prop(e.water, "level")
         sub.prop(e.water, "level_unit")
+        sub.prop(e.water, "colour")
+        sub.prop(e.water, "roughness")
+        sub.prop(e.water, "wave_size_m")
+        sub.prop(e.water, "wave_frequency")
 
 
 class RTC_PT_render(_RTCPanel, bpy.types.Panel):

@@ -4,8 +4,9 @@ A :class:`Layer` holds everything one surface needs: four colours with their
 colour noise, bump, placement conditions, and Ka/Kd. The root layer is the base
 surface; its conditions are ignored (it covers everywhere).
 
-Units: heights in metres above the terrain's lowest point, or as a ratio of the
-terrain's height range (``Conditions.height_unit``); slopes in degrees
+Units: heights in metres above the terrain's lowest point, as a ratio of the
+terrain's height range, or in metres above the water level
+(``Conditions.height_unit``); slopes in degrees
 (0 = horizontal, 90 = vertical); noise frequency in cycles per metre.
 Colours are sRGB triples in [0, 1] (the thesis gives 8-bit sRGB).
 """
@@ -16,7 +17,9 @@ import copy
 from dataclasses import dataclass, field
 from typing import Iterator
 
-HEIGHT_UNITS = ("metres", "ratio")
+HEIGHT_UNITS = ("metres", "ratio", "above_water")
+#: Units of the water level (``effects.water.level_unit``): a level cannot be above itself.
+LEVEL_UNITS = ("metres", "ratio")
 
 
 @dataclass
@@ -54,9 +57,12 @@ class BumpParams:
 class Conditions:
     """Where a layer shows (spec §4.3). A switched-off limit is a factor of 1.
 
-    Heights are in ``height_unit``: ``"metres"`` above the terrain's lowest point
-    or ``"ratio"`` of its height range (0 = lowest, 1 = highest). Crossover widths
-    use the same unit (height) or degrees (slope) and must be ≥ 0; 0 is a hard step.
+    Heights are in ``height_unit``: ``"metres"`` above the terrain's lowest point,
+    ``"ratio"`` of its height range (0 = lowest, 1 = highest) or ``"above_water"``:
+    metres above the water level (``effects.water``; negative = below it), so a
+    beach band follows the water when the level changes. Crossover widths use
+    the same unit (height; metres for ``above_water``) or degrees (slope) and
+    must be ≥ 0; 0 is a hard step.
     """
 
     height_unit: str = "metres"

@@ -193,6 +193,8 @@ class ScenePlan:
     height_range_m: float
     max_coordinate_m: float
     warnings: tuple = ()
+    water_level_m: float = 0.0
+    """Metres above the lowest point that ``"above_water"`` heights are measured from."""
 
     def children_of(self, index: int):
         return [lp for lp in self.layers if lp.parent == index]
@@ -213,18 +215,36 @@ def _hardened(lower: float, upper: float, noise_bound: float):
     return lo, hi
 
 
-def _mask_terms(layer: Layer, height_range_m: float, noise_bound: float):
+def height_to_metres(value: float, unit: str, height_range_m: float,
+                     water_level_m: float = 0.0) -> float:
+    """A height limit in ``unit`` → metres above the terrain's lowest point.
+
+    "metres": as is; "ratio": × the height range; "above_water": + the water
+    level (metres above the lowest point). Crossover widths are not shifted:
+    use ``value × height_range_m`` for ratio, ``value`` otherwise.
+    """
+    if unit == "ratio":
+        return float(value) * float(height_range_m)
+    if unit == "above_water":
+        return float(value) + float(water_level_m)
+    return float(value)
+
+
+def _mask_terms(layer: Layer, height_range_m: float, noise_bound: float,
+                water_level_m: float = 0.0):
     c = layer.conditions
     scale = float(height_range_m) if c.height_unit == "ratio" else 1.0
+    # "above_water": metres above the water level — the band edges just shift by it
+    shift = float(water_level_m) if c.height_unit == "above_water" else 0.0
     ch = c.crossover_height * scale
     cs = c.crossover_slope
     terms = []
     if c.use_min_height:
-        v = c.min_height * scale
+        v = c.min_height * scale + shift
         lo, hi = _hardened(v, v + ch, noise_bound)
         terms.append(MaskTerm("min_height", "height", lo, hi, True))
     if c.use_max_height:
-        v = c.max_height * scale
+        v = c.max_height * scale + shift
         lo, hi = _hardened(v - ch, v, noise_bound)
         terms.append(MaskTerm("max_height", "height", lo, hi, False))
     if c.use_min_slope:
@@ -238,7 +258,7 @@ def _mask_terms(layer: Layer, height_range_m: float, noise_bound: float):
 
 def plan_layer(layer: Layer, index: int, depth: int, parent: int, height_range_m: float,
                max_coordinate_m: float, max_colour_octaves=None, max_bump_octaves=None,
-               is_root: bool = False) -> LayerPlan:
+               is_root: bool = False, water_level_m: float = 0.0) -> LayerPlan:
     """Compile one layer (see :func:`plan_scene`)."""
     colours = srgb_to_linear(np.asarray(layer.colours, dtype=np.float64)).astype(_F32)
     seed = int(layer.noise_seed)
@@ -273,7 +293,7 @@ def plan_layer(layer: Layer, index: int, depth: int, parent: int, height_range_m
                                         layer_noise_offset(seed, SLOT_CROSSOVER),
                                         max_coordinate_m=coord, warnings=warnings)
         bound = crossover.upper_bound if crossover is not None else 0.0
-        terms = _mask_terms(layer, height_range_m, bound)
+        terms = _mask_terms(layer, height_range_m, bound, water_level_m)
 
     return LayerPlan(index=index, name=layer.name, depth=depth, parent=parent,
                      colours_linear=colours, colour_turbulence=(t1, t2, t3), bump=bump,
@@ -282,13 +302,15 @@ def plan_layer(layer: Layer, index: int, depth: int, parent: int, height_range_m
 
 
 def plan_scene(root: Layer, height_range_m: float, max_coordinate_m: float = 1.0e4,
-               max_colour_octaves=None, max_bump_octaves=None) -> ScenePlan:
+               max_colour_octaves=None, max_bump_octaves=None,
+               water_level_m: float = 0.0) -> ScenePlan:
     """Compile the enabled layers of a tree, in pre-order (spec §4.4).
 
     A disabled layer is left out together with its whole subtree.
     ``height_range_m`` converts ratio conditions to metres (0 for a flat map:
     ratio limits then sit at 0 m and become hard steps). ``max_coordinate_m``
-    bounds |P| over the terrain (for the octave cap).
+    bounds |P| over the terrain (for the octave cap). ``water_level_m`` (metres
+    above the lowest point) shifts the edges of ``"above_water"`` height limits.
     """
     plans = []
     warnings = []
@@ -301,11 +323,11 @@ def plan_scene(root: Layer, height_range_m: float, max_coordinate_m: float = 1.0
         parent = index_map.get(entry.parent, -1)
         lp = plan_layer(entry.layer, len(plans), entry.depth, parent, height_range_m,
                         max_coordinate_m, max_colour_octaves, max_bump_octaves,
-                        is_root=entry.index == 0)
+                        is_root=entry.index == 0, water_level_m=water_level_m)
         index_map[entry.index] = lp.index
         plans.append(lp)
         warnings.extend(f"layer {lp.name!r}: {w}" for w in lp.warnings)
     if not plans:
         raise ValueError("layers[0].enabled: the base layer cannot be disabled")
     return ScenePlan(tuple(plans), float(height_range_m), float(max_coordinate_m),
-                     tuple(dict.fromkeys(warnings)))
+                     tuple(dict.fromkeys(warnings)), float(water_level_m))

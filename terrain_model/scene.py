@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 
 from .errors import SceneValidationError
-from .layers import HEIGHT_UNITS, Layer, NoiseParams, iter_preorder
+from .layers import HEIGHT_UNITS, LEVEL_UNITS, Layer, NoiseParams, iter_preorder
 
 SCHEMA_VERSION = 1
 
@@ -111,30 +111,70 @@ class ImageSpec:
     """Cycles adaptive-sampling noise threshold; 0 = adaptive sampling off."""
 
 
+SKY_KINDS = ("colour", "physical")
+HAZE_METHODS = ("depth", "volume")
+
+
 @dataclass
 class SkySpec:
+    """The sky (docs/effects.md).
+
+    "colour": the ambient colour as a plain background that lights nothing
+    (the thesis's ambient term is the layers' own emission). "physical":
+    Cycles' Sky Texture with the sun at ``sun.azimuth_deg``/``elevation_deg``;
+    it lights the terrain and replaces the ambient term (Ka and the ambient
+    colour are then unused).
+    """
+
     kind: str = "colour"
     """"colour" (the ambient colour as a plain background) or "physical"."""
+    strength: float = 1.0
+    """Physical sky only: brightness relative to the sun lamp. 1 = the sky is as
+    bright next to the lamp as the physical sky is next to its own sun (its
+    radiance is scaled by sun.strength / the sky sun's irradiance)."""
 
 
 @dataclass
 class HazeSpec:
+    """Aerial perspective: distant terrain fades into a lit haze."""
+
     enabled: bool = False
     density: float = 0.0005
-    """Extinction per metre."""
+    """Extinction per metre (the haze's optical depth over d metres is density·d)."""
     colour: tuple = (0.75, 0.8, 0.9)
+    """sRGB scattering colour (albedo) of the haze, in [0, 1]."""
+    method: str = "depth"
+    """"depth": a blend in the materials by 1 − exp(−density·distance) towards the
+    haze's lit colour (cheap); "volume": a scattering volume around terrain
+    and camera (shadowed, noisier, slower). See docs/effects.md."""
 
 
 @dataclass
 class WaterSpec:
+    """A water plane over the whole map at ``level``."""
+
     enabled: bool = False
     level: float = 0.0
+    """Above the terrain's lowest point, in ``level_unit``."""
     level_unit: str = "metres"
+    """"metres" or "ratio" (of the terrain's height range)."""
+    colour: tuple = (0.06, 0.16, 0.2)
+    """sRGB body colour of the water (what is not reflected), in [0, 1]."""
+    roughness: float = 0.04
+    """Reflection roughness in [0, 1] (0 = mirror)."""
+    wave_size_m: float = 0.05
+    """Height of the wave bump, metres (0 = flat water)."""
+    wave_frequency: float = 0.5
+    """Wave noise frequency, cycles per metre (> 0)."""
 
 
 @dataclass
 class EffectsSpec:
-    """Effects beyond the thesis (issue: effects on demand). All off by default."""
+    """Effects beyond the thesis (issue: effects on demand). All off by default.
+
+    An effect that is off leaves nothing in Blender: no node, no object, no
+    volume and no extra light bounce.
+    """
 
     sky: SkySpec = field(default_factory=SkySpec)
     haze: HazeSpec = field(default_factory=HazeSpec)
@@ -331,11 +371,18 @@ def validate_scene(scene: Scene, source: str | None = None) -> Scene:
     check.boolean("image.denoise", im.denoise)
     check.non_negative("image.adaptive_threshold", im.adaptive_threshold)
     e = scene.effects
-    check.choice("effects.sky.kind", e.sky.kind, ("colour", "physical"))
+    check.choice("effects.sky.kind", e.sky.kind, SKY_KINDS)
+    check.non_negative("effects.sky.strength", e.sky.strength)
     check.boolean("effects.haze.enabled", e.haze.enabled)
     check.non_negative("effects.haze.density", e.haze.density)
     check.colour("effects.haze.colour", e.haze.colour)
-    check.boolean("effects.water.enabled", e.water.enabled)
-    check.finite("effects.water.level", e.water.level)
-    check.choice("effects.water.level_unit", e.water.level_unit, HEIGHT_UNITS)
+    check.choice("effects.haze.method", e.haze.method, HAZE_METHODS)
+    w = e.water
+    check.boolean("effects.water.enabled", w.enabled)
+    check.finite("effects.water.level", w.level)
+    check.choice("effects.water.level_unit", w.level_unit, LEVEL_UNITS)
+    check.colour("effects.water.colour", w.colour)
+    check.between("effects.water.roughness", w.roughness, 0.0, 1.0)
+    check.non_negative("effects.water.wave_size_m", w.wave_size_m)
+    check.positive("effects.water.wave_frequency", w.wave_frequency)
     return scene

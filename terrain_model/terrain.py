@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import pathlib
 
@@ -89,8 +90,40 @@ def max_coordinate_m(heightmap: Heightmap) -> float:
 
 
 def plan_for(scene: Scene, heightmap: Heightmap, **quality) -> ScenePlan:
-    """Compile the scene's layer tree for this terrain."""
-    return plan_scene(scene.root, heightmap.range_m, max_coordinate_m(heightmap), **quality)
+    """Compile the scene's layer tree for this terrain.
+
+    ``"above_water"`` height limits are measured from the scene's water level
+    (``effects.water``); when the water itself is off the plan warns that they
+    refer to an invisible level.
+    """
+    from .effects import water_level_m
+
+    level = water_level_m(scene, heightmap.range_m)
+    plan = plan_scene(scene.root, heightmap.range_m, max_coordinate_m(heightmap),
+                      water_level_m=level, **quality)
+    if not scene.effects.water.enabled:
+        names = [lp.name for lp in plan.layers
+                 if lp.mask_terms and _layer_unit(scene, lp.index) == "above_water"]
+        if names:
+            plan = dataclasses.replace(plan, warnings=plan.warnings + tuple(
+                f"layer {n!r}: heights are above the water level ({level:g} m), but "
+                "effects.water is off" for n in names))
+    return plan
+
+
+def _layer_unit(scene: Scene, plan_index: int) -> str | None:
+    """Height unit of the ``plan_index``-th *enabled* layer in pre-order."""
+    from .layers import iter_preorder
+
+    skipped, k = set(), 0
+    for entry in iter_preorder(scene.root):
+        if entry.parent in skipped or not entry.layer.enabled:
+            skipped.add(entry.index)
+            continue
+        if k == plan_index:
+            return entry.layer.conditions.height_unit
+        k += 1
+    return None
 
 
 def sun_direction(azimuth_deg: float, elevation_deg: float) -> np.ndarray:

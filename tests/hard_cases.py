@@ -47,6 +47,12 @@ class Case:
     cycles: bool = True
     """Also render through Cycles (False for rejections and huge inputs)."""
     notes: str = ""
+    """The right answer in words (docs/hard-cases.md is made from these)."""
+    centre: tuple | None = None
+    """(layer index, its effective mask) where that is the crisp answer at the map's centre:
+    the Cycles test renders unlit and compares the centre pixel with the reference."""
+    lit_black: bool = False
+    """The lit render is exactly black on the terrain (Cycles test)."""
 
 
 def lay(name="L", colours=None, noise=None, bump=None, **cond):
@@ -56,9 +62,14 @@ def lay(name="L", colours=None, noise=None, bump=None, **cond):
                    conditions=L.Conditions(**cond))
 
 
+#: The default base layer's colours: greys, unlike every child's default reds/greens/blues,
+#: so a render shows which layer is on top (tests/test_hard_cases_cycles.py).
+BASE_COLOURS = [(0.5, 0.5, 0.5), (0.3, 0.3, 0.3), (0.65, 0.65, 0.65), (0.4, 0.4, 0.4)]
+
+
 def scene_of(*children, base=None):
     s = Scene(name="hard case", terrain=TerrainSpec(generator=GeneratorSpec(width=9, height=9)))
-    s.root = base or lay("Base")
+    s.root = base or lay("Base", colours=BASE_COLOURS)
     if children:
         s.root.children = list(children)
     s.image = dataclasses.replace(s.image, width=16, height=12, samples=1, denoise=False)
@@ -459,45 +470,83 @@ def _zero_amplitude_only():
 
 
 CASES = [
-    Case("flat map, ratio limits", _flat_ratio, expect_mask(1, 1.0),
+    Case("flat map, ratio limits", _flat_ratio, expect_mask(1, 1.0), centre=(1, 1.0),
          notes="zero height range: ratio limits sit at 0 m as hard steps; h = 0 ≥ 0 → full cover"),
-    Case("flat map, metre limits", _flat_metres, expect_mask(1, 0.0),
+    Case("flat map, metre limits", _flat_metres, expect_mask(1, 0.0), centre=(1, 0.0),
          notes="h = 0 everywhere, below min height 1 m → absent; slope 0 meets min slope 0"),
-    Case("single spike", _spike, _check_spike),
-    Case("2x2 map", _tiny_2x2, finite),
+    Case("single spike", _spike, _check_spike,
+         notes="one 1000 m sample on a flat 17×17 map, ratio min height 0.5: only the tip is covered"),
+    Case("2x2 map", _tiny_2x2, finite,
+         notes="the smallest map accepted: everything finite, masks in [0, 1]"),
     Case("1xN map", _one_by_n, error=ValueError, message="", cycles=False,
          notes="rejected: a terrain needs at least 2×2 samples"),
-    Case("full 16-bit range checkerboard", _full_16bit, finite),
-    Case("float map with NaN, filled", _nan_filled(), _check_nan_filled),
+    Case("full 16-bit range checkerboard", _full_16bit, finite,
+         notes="samples alternate 0 m and 255.996 m (16-bit 0 / 65535): finite, masks in [0, 1]"),
+    Case("float map with NaN, filled", _nan_filled(), _check_nan_filled,
+         notes="a float EXR with 6 NaN samples, nodata='fill': every height finite, the 6 reported"),
     Case("SRTM no-data rejected", _load_error(_hgt_nodata(), ".hgt", nodata="reject"),
-         error=HeightmapError, message="no-data", cycles=False),
-    Case("negative heights", _negative, _check_negative),
-    Case("persistence 1", _noise_case(persistence=1.0), _check_persistence_one),
-    Case("persistence 1e-6", _noise_case(persistence=1e-6, octaves=64), _check_octaves(2)),
-    Case("octaves 0", _noise_case(octaves=0), _check_zero_noise),
-    Case("octaves 64", _noise_case(octaves=64), _check_octaves(63)),
-    Case("amplitude 0", _zero_amplitude_only, _check_zero_noise),
-    Case("zero-width crossovers", _zero_crossover, _check_zero_crossover),
-    Case("min height = max height", _min_equals_max, expect_mask(1, 0.0)),
+         error=HeightmapError, message="no-data", cycles=False,
+         notes="rejected: an .hgt with a −32768 void and nodata='reject' (HeightmapError)"),
+    Case("negative heights", _negative, _check_negative,
+         notes="a ramp from −500 to −480 m: heights count from the lowest sample, so a hard min "
+               "height of 10 m covers exactly z ≥ 10"),
+    Case("persistence 1", _noise_case(persistence=1.0), _check_persistence_one,
+         notes="every octave keeps the first one's frequency and amplitude"),
+    Case("persistence 1e-6", _noise_case(persistence=1e-6, octaves=64), _check_octaves(2),
+         notes="64 octaves asked for; frequencies explode and amplitudes vanish: ≤ 2 kept, all finite"),
+    Case("octaves 0", _noise_case(octaves=0), _check_zero_noise,
+         notes="no turbulence: none in the plan (colour, bump, crossover); colour = the first colour"),
+    Case("octaves 64", _noise_case(octaves=64), _check_octaves(63),
+         notes="octaves that float32 cannot resolve are dropped (≤ 63 kept), frequencies finite"),
+    Case("amplitude 0", _zero_amplitude_only, _check_zero_noise, centre=(1, 1.0),
+         notes="zero amplitude: as octaves 0 — nothing built, colour = the first colour"),
+    Case("zero-width crossovers", _zero_crossover, _check_zero_crossover, centre=(1, 1.0),
+         notes="band 5–15 m without crossovers: exact hard steps 5 ≤ z < 15, never NaN"),
+    Case("min height = max height", _min_equals_max, expect_mask(1, 0.0), centre=(1, 0.0),
+         notes="an empty band (10 – 10 m, crossover 2 m): mask 0 everywhere"),
     Case("min slope > max slope", _min_above_max, error=SceneValidationError,
-         message="min_slope: 40 is above max_slope 20", cycles=False),
+         message="min_slope: 40 is above max_slope 20", cycles=False,
+         notes="rejected by scene validation, naming both fields"),
     Case("slopes of exactly 0 and 90 degrees",
          _explicit_normals([[0, 0, 1], [1, 0, 0], [-1, 0, 0], [0.70710678, 0, 0.70710678]], [1, 1, 1, 1]),
-         _check_slopes, cycles=False),
-    Case("vertical cliff", _cliff, _check_cliff),
-    Case("degenerate sliver faces", _degenerate_faces, _check_degenerate),
-    Case("terrain 100 km across", _wide_terrain, _check_wide),
-    Case("huge height scale (1e7 m)", _huge_scale, finite),
-    Case("tiny cell size (1 mm)", _tiny_cell, finite),
-    Case("huge crossover noise", _huge_noise, finite),
-    Case("huge crossover width", _huge_crossover, _check_huge_crossover),
-    Case("Ka = Kd = 0", _dark_layer, _check_dark),
-    Case("extreme colours and amplitude", _extreme_colours, _check_extreme),
-    Case("tree 20 deep", _deep_tree, _check_deep),
-    Case("64 sibling layers", _many_layers, _check_many),
-    Case("huge bump size", _huge_bump, _check_unit_normals),
-    Case("huge mimic", _huge_mimic, _check_mimic),
-    Case("ratio 0..1 full range", _ratio_full_range, _check_full_range),
-    Case("empty RAW file", _load_error(b"", ".r16"), error=HeightmapError, message="empty", cycles=False),
-    Case("1x1 RAW", _load_error(b"\x07", ".raw"), error=HeightmapError, message="", cycles=False),
+         _check_slopes, cycles=False,
+         notes="explicit normals: min slope 90° → only the vertical ones; max slope 0° with a "
+               "zero band → none (the upper edge is exclusive)"),
+    Case("vertical cliff", _cliff, _check_cliff,
+         notes="a 1e6 m wall between two samples: slope > 89.9° at the wall, 0 elsewhere; "
+               "min slope 89.9° covers the wall"),
+    Case("degenerate sliver faces", _degenerate_faces, _check_degenerate,
+         notes="a 1e4 m zigzag over 1 mm cells: unit normals, everything finite"),
+    Case("terrain 100 km across", _wide_terrain, _check_wide,
+         notes="101×101 samples at 1 km, 16 octaves: octaves float32 cannot resolve at 50 km "
+               "are dropped with a warning; max |P|·f_last ≤ 2^17"),
+    Case("huge height scale (1e7 m)", _huge_scale, finite,
+         notes="10 000 km of relief with a ratio band: finite, masks in [0, 1]"),
+    Case("tiny cell size (1 mm)", _tiny_cell, finite,
+         notes="1 mm cells with 1 mm relief: finite, masks in [0, 1]"),
+    Case("huge crossover noise", _huge_noise, finite,
+         notes="crossover noise of amplitude 1000 (m and °): finite, masks in [0, 1]"),
+    Case("huge crossover width", _huge_crossover, _check_huge_crossover, centre=(1, 0.0),
+         notes="a 1e9 m soft band on 30 m of relief: effective mask < 1e-8 everywhere"),
+    Case("Ka = Kd = 0", _dark_layer, _check_dark, lit_black=True,
+         notes="a child that covers everything and reflects nothing: lit colour exactly 0"),
+    Case("extreme colours and amplitude", _extreme_colours, _check_extreme,
+         notes="black, white, red, blue mixed with amplitude 5: colours stay in [0, 1]"),
+    Case("tree 20 deep", _deep_tree, _check_deep,
+         notes="21 nested layers 1 m apart: the deepest needs every ancestor → covers z ≥ 19.5, "
+               "nothing at z ≤ 19"),
+    Case("64 sibling layers", _many_layers, _check_many,
+         notes="64 siblings with min heights 0.3 m apart: the last one below h wins, "
+               "colour index floor(h / 0.3)"),
+    Case("huge bump size", _huge_bump, _check_unit_normals,
+         notes="bump size 1000 m: bumped normals still unit length"),
+    Case("huge mimic", _huge_mimic, _check_mimic,
+         notes="mimic 1e6: even the first bump octave is beyond float32 → the bump is dropped "
+               "with a warning, normals are the terrain's"),
+    Case("ratio 0..1 full range", _ratio_full_range, _check_full_range, centre=(1, 1.0),
+         notes="ratio band [0, 1): everything but the single highest sample (hard max edge)"),
+    Case("empty RAW file", _load_error(b"", ".r16"), error=HeightmapError, message="empty", cycles=False,
+         notes="rejected: a 0-byte RAW (HeightmapError: empty)"),
+    Case("1x1 RAW", _load_error(b"\x07", ".raw"), error=HeightmapError, message="", cycles=False,
+         notes="rejected: a 1-byte RAW is not a terrain (HeightmapError)"),
 ]

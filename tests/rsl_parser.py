@@ -1089,8 +1089,8 @@ class Checker:
         self.where, self.func, self.returns = saved
 
     def check_shader(self, s: ShaderDef):
-        if s.kind != "surface":
-            self.error(f"only a surface shader is expected, found {s.kind}", s)
+        if s.kind not in ("surface", "volume"):      # volume: the effects' haze (atmosphere)
+            self.error(f"only a surface or volume shader is expected, found {s.kind}", s)
         self.shader = s
         scope = _Scope(self.globals)
         for p in s.params:
@@ -1506,12 +1506,15 @@ _RIB_SIGNATURES = {
     "TransformBegin": "", "TransformEnd": "", "FrameBegin": "i", "FrameEnd": "",
     "LightSource": "si", "Surface": "s", "Basis": "xixi", "PatchMesh": "sisis",
     "ShadingRate": "f", "Sides": "i", "Color": "a", "Opacity": "a",
+    "Atmosphere": "s", "Polygon": "",
 }
-_RIB_PARAMS = {"Option", "Attribute", "Display", "Projection", "LightSource", "Surface", "PatchMesh"}
+_RIB_PARAMS = {"Option", "Attribute", "Display", "Projection", "LightSource", "Surface", "PatchMesh",
+               "Atmosphere", "Polygon"}
 _RIB_OUTSIDE_WORLD = {"Format", "PixelSamples", "Exposure", "Display", "Projection", "Clipping",
                       "FrameBegin", "FrameEnd"}
 _RIB_INSIDE_WORLD = {"LightSource", "Surface", "Basis", "PatchMesh", "Attribute", "ShadingRate",
-                     "Sides", "Color", "Opacity", "AttributeBegin", "AttributeEnd"}
+                     "Sides", "Color", "Opacity", "AttributeBegin", "AttributeEnd", "Atmosphere",
+                     "Polygon"}
 _RIB_BLOCKS = {"WorldBegin": "WorldEnd", "AttributeBegin": "AttributeEnd",
                "TransformBegin": "TransformEnd", "FrameBegin": "FrameEnd"}
 _RIB_TYPE_SIZE = {"float": 1, "integer": 1, "int": 1, "string": 1, "color": 3, "point": 3,
@@ -1603,6 +1606,10 @@ def parse_rib(text: str) -> RIBDocument:
                     if count != nu * nv * 3:
                         raise RIBError(f"PatchMesh {nu}x{nv} needs {nu * nv * 3} floats for P, "
                                        f"found {count}", pline)
+                elif name == "Polygon" and pname == "P":
+                    if count % 3 or count < 9:
+                        raise RIBError(f"Polygon needs at least 3 points (a multiple of 3 floats) "
+                                       f"for P, found {count}", pline)
                 elif count != size:
                     raise RIBError(f"{name}: parameter {key!r} ({type_}) needs {size} values, "
                                    f"found {count}", pline)

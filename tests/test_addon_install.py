@@ -67,7 +67,8 @@ def test_zip_contents(extension_zip):
                    "terrain_model/heightmap_io/__init__.py", "scenes/default.toml"):
         assert needed in names, needed
     assert not [n for n in names if n.startswith(("tests/", "benchmarks/", "tools/", "docs/"))
-                or "__pycache__" in n or n.endswith(".pyc") or "/." in "/" + n]
+                or "__pycache__" in n or n.endswith(".pyc") or "/." in "/" + n
+                or n.startswith("requirements")]
 
 
 INSTALL_SCRIPT = r'''

@@ -118,13 +118,14 @@ def test_add_subcommand_hook(capsys):
     seen = {}
 
     def hook(parser):
-        p = batch.add_subcommand(parser, "export-rsl", lambda args: seen.setdefault("ok", args.x) and 0,
+        # "export-rsl" is a real command now: the hook test uses a name of its own
+        p = batch.add_subcommand(parser, "hook-test", lambda args: seen.setdefault("ok", args.x) and 0,
                                  help="test")
         p.add_argument("x")
 
     batch.SUBCOMMAND_HOOKS.append(hook)
     try:
-        assert batch.main(["export-rsl", "hello"]) == 0
+        assert batch.main(["hook-test", "hello"]) == 0
     finally:
         batch.SUBCOMMAND_HOOKS.remove(hook)
     assert seen == {"ok": "hello"}
@@ -223,11 +224,45 @@ def test_bad_arguments_subprocess(tmp_path):
     assert_one_line_error(proc, "does not exist")
 
 
+@pytest.mark.parametrize("case", ["invalid_field", "missing_heightmap"])
+def test_failure_never_touches_existing_outputs(tmp_path, case):
+    """Even with --overwrite, a run that fails (while loading the scene, or inside the build
+    after bpy has started) leaves the existing PNG and .blend byte for byte and unmodified."""
+    if case == "invalid_field":
+        scene = write_scene(tmp_path, fov=200.0)
+        needles = ["camera.fov_deg"]
+    else:
+        scene = write_scene(tmp_path)
+        scene.write_text(scene.read_text().replace("cell_size_m = 2.0",
+                                                   'cell_size_m = 2.0\npath = "missing.r16"'))
+        needles = ["missing.r16"]
+    out, blend = tmp_path / "out.png", tmp_path / "s.blend"
+    out.write_bytes(b"an earlier render")
+    blend.write_bytes(b"an earlier blend")
+    before = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (out, blend)}
+    listing = sorted(os.listdir(tmp_path))
+    proc = run_rtc("render", scene, "--out", out, "--save-blend", blend, "--overwrite",
+                   cwd=tmp_path)
+    assert_one_line_error(proc, *needles)
+    assert {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (out, blend)} == before
+    assert sorted(os.listdir(tmp_path)) == listing          # no temp files, nothing new
+
+
 @pytest.mark.render
-def test_interrupted_render_leaves_nothing(tmp_path):
+@pytest.mark.parametrize("existing", [False, True], ids=["new output", "existing output"])
+def test_interrupted_render_leaves_nothing(tmp_path, existing):
+    """SIGINT after the first progress line: exit at once with one line, no PNG (or the
+    earlier PNG untouched, even with --overwrite) and no temporary file."""
     scene = write_scene(tmp_path, width=96, height=72, samples=200000)
     out = tmp_path / "out.png"
-    proc = subprocess.Popen([sys.executable, str(RTC), "render", str(scene), "--out", str(out)],
+    extra = []
+    if existing:
+        out.write_bytes(b"an earlier render")
+        before = (out.read_bytes(), out.stat().st_mtime_ns)
+        extra = ["--overwrite"]
+    listing = sorted(os.listdir(tmp_path))
+    proc = subprocess.Popen([sys.executable, str(RTC), "render", str(scene), "--out", str(out),
+                             *extra],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
@@ -248,8 +283,12 @@ def test_interrupted_render_leaves_nothing(tmp_path):
     assert code == batch.EXIT_INTERRUPTED, err
     assert waited < 10                                 # at once, not after 200000 samples
     assert len(error_lines(err)) == 1 and "interrupted" in err and "Traceback" not in err
-    assert not out.exists()
+    if existing:
+        assert (out.read_bytes(), out.stat().st_mtime_ns) == before
+    else:
+        assert not out.exists()
     assert no_temp_files(tmp_path) == []
+    assert sorted(os.listdir(tmp_path)) == listing          # nothing half-written anywhere
 
 
 def test_rtc_py_bootstrap_outside_the_repo(tmp_path):

@@ -18,7 +18,8 @@ def test_export_rsl_writes_the_thesis_modules_and_refuses_a_full_folder(tmp_path
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.iterdir())
     assert names == sorted(["turbulence.h", "colour.h", "bump_mapping.h", "resolve_function.h",
-                            "setting.h", "terrain_shader.sl", "terrain.rib"])
+                            "setting.h", "terrain_shader.sl", "terrain.rib",
+                            "rtc_haze.sl"])                    # Ruapehu has haze (effects)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     again = run("export-rsl", str(ROOT / "scenes" / "ruapehu.toml"), "--out", str(out))
     assert again.returncode != 0

@@ -17,6 +17,11 @@ multilayer EXR with shader AOVs; see cycles-nodes.md §9–§10):
   oracle's turbulence (tight), and
 * ``lit_flat`` — the same, flat shaded (N = Ng), compared with
   ``reference.bump_normal`` within a few degrees away from creases of T.
+  Cycles' finite-difference step is Filter Width × the pixel footprint: 0.1 px
+  from Blender 4.4 on, a whole pixel in 4.2 – 4.3 (``bump.cycles_filter_width``).
+  So that the comparison measures the same thing on every version, this view
+  keeps the step at 0.1 × 10 m / 48 px ≈ 0.021 m: on 4.2 it is rendered at
+  96 px over 2 m instead of 48 px over 10 m.
 
 Measured maxima are printed (run pytest with ``-s``) and quoted in assertion
 messages.
@@ -34,6 +39,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from rtc_terrain.node_groups import build_terrain_material, declare_aovs  # noqa: E402
+from rtc_terrain.node_groups.bump import FILTER_WIDTH, cycles_filter_width  # noqa: E402
 from rtc_terrain.terrain_model import reference as ref  # noqa: E402
 from rtc_terrain.terrain_model.layers import (BumpParams, Conditions, Layer,  # noqa: E402
                                               NoiseParams)
@@ -58,7 +64,17 @@ BUMP_TOL_DEG = 2.5
 CREASE_MARGIN_M = 0.02
 #: Bump output vs a replica of Cycles' finite-difference bump formula, degrees.
 REPLICA_TOL_DEG = 0.1
-BUMP_FILTER_WIDTH = 0.1
+#: Cycles' Bump step in pixel footprints on this Blender (0.1; 1.0 on 4.2 – 4.3).
+BUMP_FILTER_WIDTH = cycles_filter_width()
+#: The ``lit_flat`` view: the same finite-difference step in metres on every version
+#: (0.1 px × 10 m / 48 px); with a 1-px step (4.2) twice the pixels over a fifth of the
+#: width. At the 48 px / 10 m view 4.2's 0.21 m step gives up to 16–27° (mean 2–5°)
+#: against the analytic bump — a real, footprint-dependent 4.2 difference, not tested.
+if BUMP_FILTER_WIDTH == FILTER_WIDTH:
+    FLAT_RESOLUTION, FLAT_ORTHO_SCALE = RESOLUTION, ORTHO_SCALE
+else:
+    FLAT_RESOLUTION = 2 * RESOLUTION
+    FLAT_ORTHO_SCALE = ORTHO_SCALE / RESOLUTION * FILTER_WIDTH / BUMP_FILTER_WIDTH * FLAT_RESOLUTION
 #: Points this close to a band edge e0/e1 (metres or degrees) are left out of the
 #: mask comparison: there a 1-ulp difference in x or rn may flip a hard step.
 EDGE_MARGIN = 1e-3
@@ -118,7 +134,8 @@ def make_plan(height_range_m: float):
     return plan_scene(base, height_range_m=height_range_m)
 
 
-def _render(tmp_path_factory, shading: str, transform, smooth: bool = True):
+def _render(tmp_path_factory, shading: str, transform, smooth: bool = True,
+            resolution: int = RESOLUTION, ortho_scale: float = ORTHO_SCALE):
     cp.reset_blender()
     scene = bpy.context.scene
     heights, cell = cp.test_heights()
@@ -127,7 +144,7 @@ def _render(tmp_path_factory, shading: str, transform, smooth: bool = True):
     bpy.context.view_layer.update()
     from mathutils import Vector
     centre = obj.matrix_world @ Vector((0.0, 0.0, 6.0))
-    cp.add_ortho_camera(centre, ORTHO_SCALE)
+    cp.add_ortho_camera(centre, ortho_scale)
     cp.set_black_world(scene)
     if shading == "lit":
         cp.add_sun()
@@ -135,7 +152,7 @@ def _render(tmp_path_factory, shading: str, transform, smooth: bool = True):
     mat = build_terrain_material(plan, shading=shading, aov_outputs=True)
     obj.data.materials.append(mat)
     declare_aovs(bpy.context.view_layer, mat)
-    cp.configure_exact_render(scene, RESOLUTION)
+    cp.configure_exact_render(scene, resolution)
     passes = cp.render_passes(scene, tmp_path_factory.mktemp(f"render_{shading}"))
     alpha = passes["Combined"][..., 3].reshape(-1)
     hit = alpha > 0.999
@@ -150,16 +167,16 @@ def _render(tmp_path_factory, shading: str, transform, smooth: bool = True):
         "matrix": np.array(obj.matrix_world, dtype=np.float64),
         "surface": cp.mesh_surface(obj),
         "camera_xy": (float(centre.x), float(centre.y)),
-        "pixel_xy": _pixel_centres(centre)[hit],
+        "pixel_xy": _pixel_centres(centre, resolution, ortho_scale)[hit],
+        "footprint_m": ortho_scale / resolution,
     }
 
 
-def _pixel_centres(centre):
+def _pixel_centres(centre, n=RESOLUTION, ortho_scale=ORTHO_SCALE):
     """World (x, y) of each pixel centre, in the EXR's row order (top row first)."""
-    n = RESOLUTION
     px = (np.arange(n) + 0.5) / n - 0.5
-    xs = centre.x + px * ORTHO_SCALE
-    ys = centre.y - px * ORTHO_SCALE  # first stored row = top of the image = +y
+    xs = centre.x + px * ortho_scale
+    ys = centre.y - px * ortho_scale  # first stored row = top of the image = +y
     X, Y = np.meshgrid(xs, ys)
     return np.stack([X, Y], -1).reshape(-1, 2)
 
@@ -187,7 +204,8 @@ def lit(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def lit_flat(tmp_path_factory):
-    return _render(tmp_path_factory, "lit", _transform_lit, smooth=False)
+    return _render(tmp_path_factory, "lit", _transform_lit, smooth=False,
+                   resolution=FLAT_RESOLUTION, ortho_scale=FLAT_ORTHO_SCALE)
 
 
 def _record(name, value, tol):
@@ -326,7 +344,8 @@ def test_colours_and_unlit_resolve_match_reference(unlit):
 def test_bump_group_is_cycles_bump_of_the_turbulence(lit):
     """Smooth shading (N ≠ Ng): the Bump output equals Cycles' documented finite-difference
     bump of the oracle's bump turbulence — so Height is evaluated at three points through
-    the group boundaries, Distance = Size, Filter Width = 0.1 and Normal = shading normal."""
+    the group boundaries, Distance = Size, Filter Width = 0.1 (4.2: the fixed 1 px step) and
+    Normal = shading normal."""
     plan, pos, nrm, p = lit["plan"], lit["pos"], lit["nrm"], lit["passes"]
     ng = cp.triangle_normals(lit["surface"], pos[:, :2].astype(np.float64))
     rot = lit["matrix"][:3, :3]
@@ -334,7 +353,7 @@ def test_bump_group_is_cycles_bump_of_the_turbulence(lit):
         tp = lp.bump.turbulence
         want = cp.cycles_bump_replica(lambda q, tp=tp: ref.turbulence(q, tp),
                                       float(lp.bump.distance_m), pos, nrm, ng, rot,
-                                      ORTHO_SCALE / RESOLUTION, BUMP_FILTER_WIDTH)
+                                      lit["footprint_m"], BUMP_FILTER_WIDTH)
         err = float(np.max(cp.angle_deg(p[f"rtc_bump_{lp.index}"][:, :3], want)))
         assert err <= REPLICA_TOL_DEG, _record(f"rtc_bump_{lp.index} vs replica", err,
                                                REPLICA_TOL_DEG)

@@ -1,0 +1,344 @@
+"""Auto quality: the cheapest measured settings that meet an error target (bpy-free).
+
+Given a target error — the RMSE of the rendered image against a converged
+render, in sRGB display units 0..1 (an 8-bit level is 1/255 ≈ 0.0039) — pick
+the render samples (with adaptive sampling and the denoiser on or off), the
+colour/bump octave caps and the terrain decimation from what the benchmark
+suite measured (``benchmarks/run_all.py`` writes ``docs/benchmarks/front.json``).
+
+The front holds, per preset, three measured sets at one reduced resolution:
+
+``samples``
+    every (samples, adaptive, denoise) configuration: its RMSE against a
+    ≥ 1024-sample reference and its render seconds;
+``octaves``
+    octave options — ``full``, joint caps ``k`` (``plan_for(...,
+    max_colour_octaves=k, max_bump_octaves=k)``) and ``footprint`` (octaves
+    finer than the pixel footprint at the nearest visible terrain dropped,
+    :func:`footprint_capped_root`): the RMSE against the full octaves at the
+    same samples and seed (the bias the cap adds) and the render-time ratio;
+``mesh`` (optional)
+    decimation factors: the RMSE against the undecimated terrain at the same
+    samples and seed, and the set-up seconds (import + scene synchronisation)
+    relative to decimation 1.
+
+A combination's error is bounded by the **sum** of its parts' RMSEs (RMSE is
+a norm, so ‖a + b + c‖ ≤ ‖a‖ + ‖b‖ + ‖c‖ when the deviations add), its time
+is ``samples seconds × octave time ratio + mesh set-up seconds``.
+:func:`pick` returns the cheapest combination whose bound meets the target;
+:func:`apply_pick` turns it into a scene (samples, adaptive threshold,
+denoise, decimation, octave counts in the layer tree — the same plan that
+``plan_for(..., max_colour_octaves=k, max_bump_octaves=k)`` gives).
+
+The footprint helpers (:func:`nearest_visible_distance`,
+:func:`pixel_footprint_m`, :func:`kept_octaves`) need only the scene and its
+heightmap: a numpy ray march of the camera's rays over the bilinear height
+field.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import pathlib
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .heightmap import Heightmap
+from .layers import Layer, NoiseParams, iter_preorder
+from .plan import octave_table
+
+__all__ = ["FRONT_PATH", "QualityPick", "load_front", "front_is_current", "candidates", "pick", "apply_pick",
+           "cap_root", "footprint_capped_root", "kept_octaves", "pixel_footprint_m",
+           "nearest_visible_distance", "camera_rays", "footprint_for", "ADAPTIVE_THRESHOLD"]
+
+#: Where the benchmark suite writes the measured front.
+FRONT_PATH = pathlib.Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "front.json"
+#: Adaptive sampling "on" in the front (Blender's default noise threshold).
+ADAPTIVE_THRESHOLD = 0.01
+
+
+# ---------------------------------------------------------------------------
+# pixel footprint
+# ---------------------------------------------------------------------------
+
+def pixel_footprint_m(distance_m: float, fov_deg: float, width_px: int) -> float:
+    """Width (metres) one pixel covers at ``distance_m``: d · 2·tan(fov/2) / width."""
+    return float(distance_m) * 2.0 * math.tan(math.radians(fov_deg) / 2.0) / int(width_px)
+
+
+def _rotation(heading_deg: float, pitch_deg: float) -> np.ndarray:
+    """Camera-to-terrain rotation, as ``scene_setup.camera_matrix_local`` builds it.
+
+    Blender Euler XYZ (90° + pitch about x, 0, −heading about z): R = Rz · Rx.
+    """
+    a = math.radians(90.0 + pitch_deg)
+    g = math.radians(-heading_deg)
+    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    rz = np.array([[math.cos(g), -math.sin(g), 0], [math.sin(g), math.cos(g), 0], [0, 0, 1]])
+    return rz @ rx
+
+
+def _height_above_min(hm: Heightmap, x: np.ndarray, y: np.ndarray):
+    """Bilinear height above the lowest sample at map-centred (x, y); NaN off the map."""
+    h = hm.heights
+    rows, cols = h.shape
+    c = x / hm.cell_size_m + (cols - 1) / 2.0
+    r = (rows - 1) / 2.0 - y / hm.cell_size_m
+    inside = (c >= 0) & (c <= cols - 1) & (r >= 0) & (r <= rows - 1)
+    c = np.clip(c, 0, cols - 1)
+    r = np.clip(r, 0, rows - 1)
+    c0 = np.minimum(c.astype(int), cols - 2)
+    r0 = np.minimum(r.astype(int), rows - 2)
+    tc, tr = c - c0, r - r0
+    q = h.astype(np.float64) - float(hm.min_m)
+    top = q[r0, c0] * (1 - tc) + q[r0, c0 + 1] * tc
+    bottom = q[r0 + 1, c0] * (1 - tc) + q[r0 + 1, c0 + 1] * tc
+    z = top * (1 - tr) + bottom * tr
+    return np.where(inside, z, np.nan)
+
+
+def camera_rays(scene, heightmap: Heightmap, grid=(64, 40)):
+    """Origin (3,) and unit directions (n, 3) of rays through a ``grid`` over the frame.
+
+    The grid spans the whole frame, edges included (the nearest terrain is
+    usually on the bottom edge); the aspect ratio is the scene's image. The
+    camera is placed as ``scene_setup`` places it (terrain object at the origin,
+    unit scale; horizontal FOV).
+    """
+    from .terrain import terrain_height_at
+
+    cam = scene.camera
+    z = terrain_height_at(heightmap, cam.x_m, cam.y_m) + float(cam.height_above_terrain_m)
+    origin = np.array([cam.x_m, cam.y_m, z], dtype=np.float64)
+    t = math.tan(math.radians(cam.fov_deg) / 2.0)
+    aspect = scene.image.height / scene.image.width
+    u = np.linspace(-1.0, 1.0, int(grid[0])) * t
+    v = np.linspace(-1.0, 1.0, int(grid[1])) * t * aspect
+    uu, vv = np.meshgrid(u, v)
+    local = np.stack([uu.ravel(), vv.ravel(), -np.ones(uu.size)], axis=1)
+    d = local @ _rotation(cam.heading_deg, cam.pitch_deg).T
+    return origin, d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def nearest_visible_distance(scene, heightmap: Heightmap, grid=(64, 40)) -> float:
+    """Distance (m) from the camera to the nearest terrain point its rays hit.
+
+    A ray march over the bilinear height field (step half a cell, then
+    bisection to 1e-4 of a cell). ``inf`` when no ray hits the terrain.
+    """
+    o, d = camera_rays(scene, heightmap, grid)
+    ex, ey = heightmap.extent_m
+    far = math.hypot(ex, ey) + heightmap.range_m + abs(o[2]) + math.hypot(o[0], o[1])
+    step = 0.5 * heightmap.cell_size_m
+    n = int(far / step) + 2
+    hit_t = np.full(d.shape[0], np.inf)
+    alive = np.ones(d.shape[0], bool)
+    entered = np.zeros(d.shape[0], bool)
+    for k in range(1, n + 1):
+        idx = np.nonzero(alive)[0]
+        if idx.size == 0:
+            break
+        tk = k * step
+        p = o + tk * d[idx]
+        h = _height_above_min(heightmap, p[:, 0], p[:, 1])
+        on_map = ~np.isnan(h)
+        below = on_map & (p[:, 2] <= np.nan_to_num(h, nan=-np.inf))
+        if np.any(below):
+            hit = idx[below]
+            lo = np.full(hit.size, (k - 1) * step)
+            hi = np.full(hit.size, tk)
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                q = o + mid[:, None] * d[hit]
+                hq = _height_above_min(heightmap, q[:, 0], q[:, 1])
+                under = q[:, 2] <= np.nan_to_num(hq, nan=-np.inf)
+                hi = np.where(under, mid, hi)
+                lo = np.where(under, lo, mid)
+                if float(np.max(hi - lo)) < 1e-4 * heightmap.cell_size_m:
+                    break
+            hit_t[hit] = hi
+            alive[hit] = False
+        # the map is convex in (x, y): a ray that was over it and has left never returns
+        left = entered[idx] & ~on_map
+        alive[idx[left]] = False
+        entered[idx[on_map]] = True
+    return float(np.min(hit_t))
+
+
+def footprint_for(scene, heightmap: Heightmap, width_px: int | None = None,
+                  grid=(64, 40)) -> dict:
+    """Nearest visible distance and the pixel footprint there, at ``width_px`` (default: the scene's)."""
+    width = int(width_px or scene.image.width)
+    dist = nearest_visible_distance(scene, heightmap, grid)
+    return {"distance_m": dist, "width_px": width,
+            "footprint_m": pixel_footprint_m(dist, scene.camera.fov_deg, width)}
+
+
+# ---------------------------------------------------------------------------
+# octave caps
+# ---------------------------------------------------------------------------
+
+def kept_octaves(noise: NoiseParams, footprint_m: float, frequency_scale: float = 1.0) -> int:
+    """Octaves of ``noise`` whose wavelength 1/f_i is not finer than ``footprint_m``.
+
+    f_i as ``plan.octave_table`` computes them (float32, f_{i+1} = f_i / p). At
+    least one octave is kept (dropping all would switch the feature off and
+    move its mean, not just remove sub-pixel detail); 0 octaves stay 0.
+    """
+    n = int(noise.octaves)
+    if n <= 0:
+        return n
+    f, _, _ = octave_table(NoiseParams(noise.frequency, 1.0, n, noise.persistence),
+                           frequency_scale=frequency_scale, max_coordinate_m=1.0)
+    if f.size == 0:
+        return n
+    coarse = int(np.count_nonzero(1.0 / f.astype(np.float64) >= float(footprint_m)))
+    return max(1, min(n, coarse))
+
+
+def footprint_capped_root(root: Layer, footprint_m: float) -> Layer:
+    """A copy of the tree with each layer's colour and bump octaves finer than the footprint dropped."""
+    out = root.copy()
+    for entry in iter_preorder(out):
+        layer = entry.layer
+        layer.colour_noise.octaves = kept_octaves(layer.colour_noise, footprint_m)
+        layer.bump.noise.octaves = kept_octaves(layer.bump.noise, footprint_m, layer.bump.mimic)
+    return out
+
+
+def cap_root(root: Layer, max_colour_octaves: int | None = None,
+             max_bump_octaves: int | None = None) -> Layer:
+    """A copy of the tree with octave counts capped (same plan as ``plan_for``'s caps)."""
+    out = root.copy()
+    for entry in iter_preorder(out):
+        layer = entry.layer
+        if max_colour_octaves is not None:
+            layer.colour_noise.octaves = min(layer.colour_noise.octaves, int(max_colour_octaves))
+        if max_bump_octaves is not None:
+            layer.bump.noise.octaves = min(layer.bump.noise.octaves, int(max_bump_octaves))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# the front and the pick
+# ---------------------------------------------------------------------------
+
+def front_is_current(front: dict, preset: str, scene_path) -> bool:
+    """Whether the preset file is the one the front was measured with (its SHA-256)."""
+    sha = front["presets"][preset].get("preset_sha256")
+    if sha is None:
+        return True
+    return hashlib.sha256(pathlib.Path(scene_path).read_bytes()).hexdigest() == sha
+
+
+def load_front(path=None) -> dict:
+    """The measured front (``docs/benchmarks/front.json`` by default)."""
+    p = pathlib.Path(path) if path is not None else FRONT_PATH
+    with open(p, encoding="utf-8") as fh:
+        front = json.load(fh)
+    if front.get("schema") != 1:
+        raise ValueError(f"{p}: unknown front schema {front.get('schema')!r}")
+    return front
+
+
+@dataclass(frozen=True)
+class QualityPick:
+    """One combination of settings and what the front predicts for it."""
+
+    preset: str
+    samples: int
+    adaptive: bool
+    denoise: bool
+    octaves: str
+    """``"full"``, ``"k<n>"`` (joint cap n) or ``"footprint"``."""
+    max_colour_octaves: int | None
+    max_bump_octaves: int | None
+    decimate: int
+    error: float
+    """Predicted RMSE bound (sum of the parts' measured RMSEs), sRGB 0..1."""
+    seconds: float
+    """Predicted render (+ mesh set-up) seconds at the front's resolution."""
+    meets_target: bool = True
+    parts: dict = field(default_factory=dict, compare=False)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _preset(front: dict, preset: str | None) -> tuple[str, dict]:
+    presets = front["presets"]
+    if preset is None:
+        preset = front.get("default_preset") or next(iter(presets))
+    if preset not in presets:
+        raise KeyError(f"no front for preset {preset!r} (have {sorted(presets)})")
+    return preset, presets[preset]
+
+
+def candidates(front: dict, preset: str | None = None) -> list[QualityPick]:
+    """Every combination of the preset's measured samples × octave × mesh options."""
+    preset, data = _preset(front, preset)
+    octaves = data.get("octaves") or [{"option": "full", "max_colour_octaves": None,
+                                        "max_bump_octaves": None, "rmse": 0.0,
+                                        "time_ratio": 1.0}]
+    mesh = data.get("mesh") or [{"decimate": 1, "rmse": 0.0, "setup_seconds": 0.0}]
+    out = []
+    for s in data["samples"]:
+        for o in octaves:
+            for m in mesh:
+                err = float(s["rmse"]) + float(o["rmse"]) + float(m["rmse"])
+                secs = float(s["seconds"]) * float(o["time_ratio"]) + float(m["setup_seconds"])
+                out.append(QualityPick(
+                    preset=preset, samples=int(s["samples"]), adaptive=bool(s["adaptive"]),
+                    denoise=bool(s["denoise"]), octaves=str(o["option"]),
+                    max_colour_octaves=o.get("max_colour_octaves"),
+                    max_bump_octaves=o.get("max_bump_octaves"), decimate=int(m["decimate"]),
+                    error=err, seconds=secs,
+                    parts={"samples_rmse": float(s["rmse"]), "octaves_rmse": float(o["rmse"]),
+                           "mesh_rmse": float(m["rmse"]), "samples_seconds": float(s["seconds"]),
+                           "octave_time_ratio": float(o["time_ratio"]),
+                           "mesh_setup_seconds": float(m["setup_seconds"])}))
+    return out
+
+
+def pick(target_rmse: float, preset: str | None = None, front: dict | None = None) -> QualityPick:
+    """The cheapest combination whose predicted error is ≤ ``target_rmse``.
+
+    Ties in time go to the smaller error. If nothing meets the target, the most
+    accurate combination is returned with ``meets_target=False``.
+    """
+    if not (target_rmse > 0 and math.isfinite(target_rmse)):
+        raise ValueError(f"target_rmse: {target_rmse!r} must be a finite number > 0")
+    front = front if front is not None else load_front()
+    cands = candidates(front, preset)
+    ok = [c for c in cands if c.error <= target_rmse]
+    if ok:
+        return min(ok, key=lambda c: (c.seconds, c.error))
+    best = min(cands, key=lambda c: (c.error, c.seconds))
+    return QualityPick(**{**asdict(best), "meets_target": False})
+
+
+def apply_pick(scene, choice: QualityPick, heightmap: Heightmap | None = None,
+               width_px: int | None = None):
+    """A copy of ``scene`` with the pick's samples, sampling, denoise, decimation and octaves.
+
+    ``"footprint"`` needs the scene's (undecimated) ``heightmap``; the footprint
+    is taken at ``width_px`` (default: the scene's image width — pass the
+    front's width to reproduce the front).
+    """
+    out = copy.deepcopy(scene)
+    out.image.samples = int(choice.samples)
+    out.image.adaptive_threshold = ADAPTIVE_THRESHOLD if choice.adaptive else 0.0
+    out.image.denoise = bool(choice.denoise)
+    out.terrain.decimate = int(choice.decimate)
+    if choice.octaves == "footprint":
+        if heightmap is None:
+            raise ValueError("apply_pick: the footprint cap needs the scene's heightmap")
+        fp = footprint_for(out, heightmap, width_px)["footprint_m"]
+        out.root = footprint_capped_root(out.root, fp)
+    elif choice.max_colour_octaves is not None or choice.max_bump_octaves is not None:
+        out.root = cap_root(out.root, choice.max_colour_octaves, choice.max_bump_octaves)
+    return out

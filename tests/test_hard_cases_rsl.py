@@ -1,0 +1,136 @@
+"""The hard-case matrix (tests/hard_cases.py) through the RSL/RIB export.
+
+For every case that the model accepts, ``export_scene(scene, tmp, heightmap=…)``
+must write modules and a RIB that
+
+* parse and check (``rsl_parser``: aqsl's grammar and rules; the RIB's
+  requests, blocks and argument counts);
+* hold no ``nan``/``inf`` (any spelling) anywhere in ``.h``/``.sl``/``.rib``,
+  and only numbers that are finite in float32 — in ``setting.h`` (every
+  constant the shader uses) and in the RIB;
+* give the ``PatchMesh`` one control point per heightmap sample plus the
+  phantom ring: (cols + 2) × (rows + 2) points, 3 floats each, all finite;
+
+and the checked shader, run by ``rsl_parser.Evaluator`` on the heightmap's
+grid (the reference's noise in place of RSL ``noise()``), must give finite,
+non-negative colours, and each layer's mask function the reference's masks.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+import rsl_parser as rp
+from hard_cases import CASES
+
+from rtc_terrain.rsl_export import EXPORT_FILES, export_scene
+from rtc_terrain.rsl_export.modules import layer_symbols
+from rtc_terrain.terrain_model import reference
+from rtc_terrain.terrain_model.noise import noise3
+from rtc_terrain.terrain_model.terrain import plan_for
+
+F32 = np.float32
+ACCEPTED = [c for c in CASES if c.error is None]
+#: Any spelling of a non-finite literal a writer might leak (Python's repr, C's printf, numpy).
+NON_FINITE = re.compile(r"(?<![A-Za-z0-9_])[-+]?(nan|inf|infinity)(?![A-Za-z0-9_])", re.IGNORECASE)
+#: Mask functions vs the reference (both float32, same operations).
+MASK_TOL = 1e-6
+
+
+def _numbers(text: str) -> list[str]:
+    """Every numeric literal of an RSL/header text (comments stripped)."""
+    out = []
+    for ln, line in enumerate(rp.strip_comments(text, "<text>").split("\n"), 1):
+        stripped = line.strip()
+        if stripped.startswith("#"):
+            if not stripped.startswith("#define"):
+                continue
+            line = stripped[len("#define"):]
+        out += [t.text for t in rp.lex_line(line, "<text>", ln) if t.kind == "number"]
+    return out
+
+
+def _assert_float32_finite(literals, where):
+    values = np.array([float(v) for v in literals], dtype=np.float64)
+    assert np.all(np.isfinite(values)), where
+    with np.errstate(over="ignore"):
+        assert np.all(np.isfinite(values.astype(F32))), f"{where}: a literal overflows float32"
+
+
+@pytest.fixture(scope="module")
+def exports(tmp_path_factory):
+    root = tmp_path_factory.mktemp("hard_rsl")
+    cache = {}
+
+    def get(case):
+        if case.name not in cache:
+            scene, heightmap, _, _ = case.make()
+            out = root / re.sub(r"[^A-Za-z0-9]+", "_", case.name)
+            files = export_scene(scene, out, heightmap=heightmap)
+            cache[case.name] = (scene, heightmap, out, files)
+        return cache[case.name]
+    return get
+
+
+@pytest.mark.parametrize("case", ACCEPTED, ids=lambda c: c.name)
+def test_hard_case_exports_clean_rsl_and_rib(case, exports):
+    scene, hm, out, files = exports(case)
+    assert [f.name for f in files] == list(EXPORT_FILES)
+    for f in files:
+        text = f.read_text(encoding="ascii")
+        m = NON_FINITE.search(text)
+        assert m is None, f"{f.name}: non-finite literal {m.group()!r} near " \
+                          f"{text[max(0, m.start() - 60):m.end() + 20]!r}"
+    for f in files:
+        if f.suffix in (".h", ".sl"):
+            _assert_float32_finite(_numbers(f.read_text(encoding="ascii")), f.name)
+    setting = _numbers((out / "setting.h").read_text(encoding="ascii"))
+    assert setting, "setting.h holds the scene's constants"
+
+    checked = rp.check_shader_file(out / "terrain_shader.sl")
+    assert "terrain_shader" == checked.shader.name
+
+    doc = rp.parse_rib_file(out / "terrain.rib")
+    mesh = doc.one("PatchMesh")
+    assert mesh.args == ["bicubic", hm.cols + 2, "nonperiodic", hm.rows + 2, "nonperiodic"]
+    p = np.asarray(mesh.param("P"), dtype=np.float64)
+    assert p.size == (hm.cols + 2) * (hm.rows + 2) * 3
+    assert np.all(np.isfinite(p)) and np.all(np.isfinite(p.astype(F32)))
+    for r in doc.requests:
+        for v in list(r.args) + list(r.params.values()):
+            if isinstance(v, (float, np.ndarray)):
+                assert np.all(np.isfinite(np.asarray(v, np.float64).astype(F32))), r.name
+    # the shader's parameters (Surface call) match its declarations
+    surface = doc.one("Surface")
+    assert len(surface.params) == len(checked.parameters)
+
+
+@pytest.mark.parametrize("case", ACCEPTED, ids=lambda c: c.name)
+def test_hard_case_rsl_evaluates_like_the_reference(case, exports):
+    scene, hm, out, _ = exports(case)
+    _, _, pts, nrm = case.make()
+    if pts is None:
+        pts, nrm = reference.grid_points_normals(hm.heights, hm.cell_size_m)
+    plan = plan_for(scene, hm)
+    ev = rp.Evaluator(rp.check_shader_file(out / "terrain_shader.sl"), noise=noise3,
+                      ambient=(0.2, 0.2, 0.2), distant=[((0.3, -0.4, 0.866), (2.0, 2.0, 2.0))])
+    if pts.ndim == 3:   # a grid: the whole shader (calculatenormal differentiates along it)
+        with np.errstate(all="raise"):     # no division by zero, overflow or invalid operation
+            ci, oi = ev.shade(pts, nrm)
+        assert np.all(np.isfinite(ci)) and ci.min() >= 0, case.name
+        np.testing.assert_array_equal(oi, 1.0)
+    res = reference.evaluate(plan, pts, nrm)
+    slope = reference.slope_degrees(nrm)
+    for lp, sym in zip(plan.layers, layer_symbols(plan)):
+        if not lp.mask_terms:
+            continue
+        args = ([pts] if lp.crossover is not None else []) \
+            + ([pts[..., 2]] if any(t.quantity == "height" for t in lp.mask_terms) else []) \
+            + ([slope] if any(t.quantity == "slope" for t in lp.mask_terms) else [])
+        with np.errstate(all="raise"):
+            m = ev.call(f"rtc_mask_{sym.ident}", *args)
+        np.testing.assert_allclose(m, res.masks[lp.index], atol=MASK_TOL,
+                                   err_msg=f"{case.name}: mask of {lp.name}")
