@@ -9,7 +9,8 @@ once a round; the re-sync after a material switch is not timed):
   max_colour_octaves=n, max_bump_octaves=n)``), n = 1 .. the largest count;
 * ``c<n>`` / ``b<n>`` — only the colour / only the bump octaves capped (for
   the cost of one more colour octave against one more bump octave);
-* ``footprint`` — every octave whose wavelength 1/f is finer than the pixel
+* ``footprint`` (and ``footprint_colour`` / ``footprint_bump``: the same cap on
+  the colour or on the bump octaves only) — every octave whose wavelength 1/f is finer than the pixel
   footprint at the nearest visible terrain dropped, per layer, for the whole
   scene (``terrain_model.quality``: nearest distance by a ray march over the
   height field, checked here against Blender's own ``scene.ray_cast``;
@@ -56,6 +57,7 @@ import bpy  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
 from rtc_terrain.terrain_model import quality as Q  # noqa: E402
+from rtc_terrain.terrain_model.layers import iter_preorder  # noqa: E402
 from rtc_terrain.terrain_model.terrain import plan_for  # noqa: E402
 
 
@@ -139,6 +141,20 @@ def run_preset(preset, res, spp, repeats, subdivision_cap, sweeps=True, log=prin
     fp_plan = capped_plan(fp["footprint_m"])
     fp_key = add("footprint", {"footprint_m": fp["footprint_m"]}, fp_plan)
     native_plan = capped_plan(fp_native)
+
+    def half_capped(part):
+        """The footprint cap on the colour octaves only, or on the bump octaves only."""
+        root = s.spec.root.copy()
+        capped = Q.footprint_capped_root(s.spec.root, fp["footprint_m"])
+        for a, b in zip(iter_preorder(root), iter_preorder(capped)):
+            if part == "colour":
+                a.layer.colour_noise.octaves = b.layer.colour_noise.octaves
+            else:
+                a.layer.bump.noise.octaves = b.layer.bump.noise.octaves
+        return plan_for(dataclasses.replace(s.spec, root=root), s.heightmap)
+
+    fp_colour_key = add("footprint_colour", {}, half_capped("colour"))
+    fp_bump_key = add("footprint_bump", {}, half_capped("bump"))
     for key, (kw, plan) in variants.items():
         if key != "full":
             s.add_material(key, plan)
@@ -202,7 +218,8 @@ def run_preset(preset, res, spp, repeats, subdivision_cap, sweeps=True, log=prin
            "layers": len(full.layers),
            "variants": rows, "joint": joint, "colour_only": colour_only, "bump_only": bump_only,
            "noise_floor": noise,
-           "footprint": {**fp, "key": fp_key, "native_width_px": s.spec.image.width,
+           "footprint": {**fp, "key": fp_key, "colour_key": fp_colour_key,
+                         "bump_key": fp_bump_key, "native_width_px": s.spec.image.width,
                          "native_footprint_m": fp_native,
                          "caps": [[sig[0], sig[1]] for sig in signature(fp_plan)],
                          "native_caps": [[sig[0], sig[1]] for sig in signature(native_plan)],

@@ -351,50 +351,89 @@ def plot_scaling(study, path):
 # the markdown
 # ---------------------------------------------------------------------------
 
+def _point(pts, spp, adaptive=False, denoise=False):
+    return next((p for p in pts if p["samples"] == spp and p["adaptive"] == adaptive
+                 and p["denoise"] == denoise), None)
+
+
 def headline(data, front) -> list:
     out = []
-    s = data.get("samples")
-    if s:
-        for name in presets_of(s):
-            pts = s["presets"][name]["points"]
-            fr = sorted((p for p in pts if p["pareto"]), key=lambda p: p["seconds"])
-            out.append(f"- **{name}** samples front: " + "; ".join(
-                f"{cfg(p)} {p['seconds']:.2f} s → {p['rmse']:.4f}" for p in fr))
-    o = data.get("octaves")
+    s, o, lay = data.get("samples"), data.get("octaves"), data.get("layering")
+    names = presets_of(s) if s else (presets_of(o) if o else [])
+    if names:
+        out += ["| preset | RMSE at 1 / 16 / 256 spp | 256 spp s (adaptive: s, RMSE) | cheapest "
+                "≤ 0.01 on the samples front | footprint cap: time, RMSE (noise floor) | Mix Color / "
+                "Mix Shader: time, max diff | mirror / pruned: time, max diff |",
+                "|---|---|---|---|---|---|---|"]
+        for n in names:
+            cells = [n]
+            if s and n in s["presets"]:
+                pts = s["presets"][n]["points"]
+                a, b, c = (_point(pts, k) for k in (1, 16, 256))
+                ad = _point(pts, 256, True)
+                cells.append(" / ".join(f3(p["rmse"], 4) if p else "–" for p in (a, b, c)))
+                cells.append(f"{c['seconds']:.2f} ({ad['seconds']:.2f}, {ad['rmse']:.4f})"
+                             if c and ad else "–")
+                ok = sorted((p for p in pts if p["rmse"] <= 0.01), key=lambda p: p["seconds"])
+                cells.append(f"{cfg(ok[0])}: {ok[0]['seconds']:.2f} s, {ok[0]['rmse']:.4f}"
+                             if ok else "–")
+            else:
+                cells += ["–"] * 3
+            if o and n in o["presets"]:
+                oc = o["presets"][n]
+                v = oc["variants"][oc["footprint"]["key"]]
+                cells.append(f"×{v['time_ratio']:.2f}, {v['rmse']:.4f} "
+                             f"({oc['noise_floor']['rmse']:.4f})")
+            else:
+                cells.append("–")
+            if lay and n in lay["presets"]:
+                r = lay["presets"][n]
+                cells.append(f"×{r['mix_color_over_mix_shader']:.2f}, "
+                             f"{r['diff']['mix_color']['max']:.3f}")
+                cells.append(f"×{r['mirror_over_pruned']:.2f}, {r['diff']['mirror']['max']:.2g}")
+            else:
+                cells += ["–", "–"]
+            out.append("| " + " | ".join(cells) + " |")
+        out += ["", "Times: CPU seconds of the render at the study's resolution; errors: RMSE of "
+                "the sRGB image (0..1), max diff likewise.", ""]
     if o:
-        for name in presets_of(o):
-            oc = o["presets"][name]
-            fp = oc["variants"][oc["footprint"]["key"]]
-            c = oc["cost"]
-            extra = ""
+        for n in presets_of(o):
+            c = o["presets"][n]["cost"]
             if math.isfinite(c["per_colour_octave_s"]) and math.isfinite(c["per_bump_octave_s"]):
-                extra = (f"; one more colour octave {ms(c['per_colour_octave_s'])} ms, one more bump "
-                         f"octave {ms(c['per_bump_octave_s'])} ms (×{c['bump_vs_colour_per_octave']:.2f}); "
-                         f"per Noise node bump/colour ×{c['bump_vs_colour_per_node']:.2f}")
-            out.append(f"- **{name}** footprint cap ({oc['footprint']['footprint_m']:.2f} m at "
-                       f"{oc['footprint']['distance_m']:.0f} m): time ×{fp['time_ratio']:.2f}, RMSE "
-                       f"{fp['rmse']:.4f} (noise floor {oc['noise_floor']['rmse']:.4f}){extra}")
-    lay = data.get("layering")
-    if lay:
-        out.append("- Mix Shader vs Mix Color layering (time ratio Mix Color / Mix Shader, max "
-                   "pixel diff): " + "; ".join(
-                       f"{n} ×{lay['presets'][n]['mix_color_over_mix_shader']:.2f} / "
-                       f"{lay['presets'][n]['diff']['mix_color']['max']:.3f}"
-                       for n in presets_of(lay)))
-        out.append("- pruned vs mirror-everything (time ratio mirror / pruned, max diff): " + "; ".join(
-            f"{n} ×{lay['presets'][n]['mirror_over_pruned']:.2f} / "
-            f"{lay['presets'][n]['diff']['mirror']['max']:.2g}" for n in presets_of(lay)))
+                out.append(f"- **{n}**: one more colour octave {ms(c['per_colour_octave_s'])} ms, "
+                           f"one more bump octave {ms(c['per_bump_octave_s'])} ms (bump / colour "
+                           f"×{c['bump_vs_colour_per_octave']:.2f} per octave, "
+                           f"×{c['bump_vs_colour_per_node']:.2f} per Noise node)")
+    m = data.get("mesh")
+    if m:
+        for n in presets_of(m):
+            me = m["presets"][n]
+            rows = me["rows"]
+            b = next(r for r in rows if r["decimate"] == 1 and r["level"] == me["own_level"])
+            bits = []
+            for r in sorted(rows, key=lambda r: (r["decimate"], r["level"])):
+                if (r["decimate"], r["level"]) in ((1, me["own_level"] - 1), (2, me["own_level"]),
+                                                   (4, me["own_level"]), (1, 0)):
+                    bits.append(f"÷{r['decimate']} level {r['level']} ×{r['total_seconds'] / b['total_seconds']:.2f} "
+                                f"(height RMS {r['samples_rms_m']:.3f} m, image {r['image_rmse']:.4f})")
+            out.append(f"- **{n}** mesh (own: ÷1 level {me['own_level']}, {b['total_seconds']:.2f} s "
+                       f"import + render, height RMS {b['samples_rms_m']:.3f} m): " + "; ".join(bits))
     sc = data.get("scaling")
     if sc and sc["sizes"]:
         out.append("- import vs floor: " + "; ".join(
             f"{n}² ×{r['time_ratio']:.2f} time, {r['rtc']['peak_plus_mb']:.0f} MB peak+ "
-            f"(floor {r['floor']['peak_plus_mb']:.0f})" for n, r in sorted(
-                sc["sizes"].items(), key=lambda kv: int(kv[0]))))
+            f"(floor {r['floor']['peak_plus_mb']:.0f}, ×{r['peak_ratio']:.2f})"
+            for n, r in sorted(sc["sizes"].items(), key=lambda kv: int(kv[0]))))
     if sc and sc["layers"]:
         out.append("- node build vs node floor: " + "; ".join(
             f"{n} layers {r['material']['seconds'] * 1e3:.0f} ms ×{r['time_ratio']:.1f}"
             + (f" (groups built once: ×{r['memo_ratio']:.1f})" if "memo_ratio" in r else "")
             for n, r in sorted(sc["layers"].items(), key=lambda kv: int(kv[0]))))
+    q = data.get("quality")
+    if q and q["rows"]:
+        met = sum(r["measured"] <= r["target"] for r in q["rows"])
+        out.append(f"- auto quality: {met} of {len(q['rows'])} picks met their target when rendered "
+                   "(section 6)")
     return out
 
 
@@ -449,7 +488,12 @@ def write_report(data, front, docs: pathlib.Path, quick: bool) -> str:
           "(every variant once a round, rounds alternate direction) and is read as a ratio. "
           "Errors are OpenImageIO's `ImageBufAlgo.compare` on the sRGB display image "
           "(`colorconvert` linear → sRGB, clipped to 0..1): RMSE, max difference and PSNR "
-          "from the RMSE; 1/255 ≈ 0.0039 is one 8-bit level.", ""]
+          "from the RMSE; 1/255 ≈ 0.0039 is one 8-bit level. Every terrain material renders with "
+          "emission sampling `NONE`, as `material.no_light_sampling` sets it (with Blender's "
+          "`AUTO` the ambient emission turns every terrain triangle into a light: the first "
+          "render (scene sync + 16 samples, 64×40 px) of mountains, 257² at subdivision 2, took "
+          "28.7 s instead of 1.9 s in a probe here). The preset files' "
+          "SHA-256 are in the JSON and in `front.json`.", ""]
     run = data.get("run")
     if run and run.get("seconds"):
         line = ("Suite wall time: " + ", ".join(f"{k} {v / 60:.1f} min"
@@ -517,16 +561,48 @@ def write_report(data, front, docs: pathlib.Path, quick: bool) -> str:
             L += ["![octave cost](octave_cost.png)", ""]
         L += ["| preset | full s | footprint m (distance numpy / bpy) | footprint cap = | caps "
               "kept per layer at bench width / native width | time ratio | "
-              "RMSE | noise floor |", "|---|---|---|---|---|---|---|---|"]
+              "RMSE | colour-only cap: time / RMSE | bump-only cap: time / RMSE | noise floor |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+        visible = []
         for name in presets_of(o):
             oc = o["presets"][name]
             fp = oc["footprint"]
             v = oc["variants"][fp["key"]]
+            halves = []
+            for part in ("colour_key", "bump_key"):
+                h = oc["variants"].get(fp.get(part, ""), None)
+                halves.append(f"{h['time_ratio']:.2f} / {h['rmse']:.4f}" if h else "–")
+            if v["rmse"] > oc["noise_floor"]["rmse"]:
+                visible.append(name)
             L.append(f"| {name} | {oc['variants']['full']['seconds']:.3f} | {fp['footprint_m']:.3f} "
                      f"({fp['distance_m']:.1f} / {fp['bpy_distance_m']:.1f} m) | {fp['key']} | "
                      f"{fmt_caps(fp['caps'])} / {fmt_caps(fp['native_caps'])} (full "
                      f"{fmt_caps(fp['full_caps'])}) | "
-                     f"{v['time_ratio']:.2f} | {v['rmse']:.4f} | {oc['noise_floor']['rmse']:.4f} |")
+                     f"{v['time_ratio']:.2f} | {v['rmse']:.4f} | {halves[0]} | {halves[1]} | "
+                     f"{oc['noise_floor']['rmse']:.4f} |")
+        L += ["", "The footprint cap's error is below the noise floor (invisible under the "
+              "sampling noise of this sample count) for "
+              + (", ".join(n for n in presets_of(o) if n not in visible) or "no preset")
+              + ("; it is above it for " + ", ".join(visible) + "." if visible else ".")]
+        for name in visible:
+            oc = o["presets"][name]
+            fp = oc["footprint"]
+            hc = oc["variants"].get(fp.get("colour_key", ""))
+            hb = oc["variants"].get(fp.get("bump_key", ""))
+            if hc and hb:
+                part = "colour" if hc["rmse"] >= hb["rmse"] else "bump"
+                L.append(f"In {name} the {part} half of the cap carries it (colour-only RMSE "
+                         f"{hc['rmse']:.4f}, bump-only {hb['rmse']:.4f}).")
+        L += ["", "Dropping sub-pixel octaves is not neutral in general. A dropped colour "
+              "octave takes its *mean* out of T (|noise| averages 0.216 of its amplitude, "
+              "measured with the reference noise), which shifts the colour mix even where the "
+              "octave itself is invisible; a layer whose noise starts fine (mountains_ii's rock: "
+              "f = 0.75 /m, 2 of 4 octaves kept at 0.35 m) loses a large part of T. A "
+              "mean-preserving cap — each dropped octave replaced by 0.216·a_i, a constant — "
+              "would remove that bias at no cost (not built: it needs a constant term in the "
+              "Turbulence group). With persistence 0.5 every bump octave adds the same slope "
+              "(a_i·f_i is constant), so sub-pixel bump octaves also change a pixel's average "
+              "shading, as roughness does; here the bump-only caps stay under the noise floor.", ""]
         L += ["", "Joint caps (time ratio / RMSE vs full):", ""]
         for name in presets_of(o):
             oc = o["presets"][name]
@@ -539,7 +615,7 @@ def write_report(data, front, docs: pathlib.Path, quick: bool) -> str:
               "| preset | colour turbulences / layer | per colour octave ms | per bump octave ms "
               "| bump / colour per octave | per colour node ms | per bump node ms | bump / colour "
               "per node |", "|---|---|---|---|---|---|---|---|"]
-        for name in presets_of(o):
+        for name in [n for n in presets_of(o) if len(o["presets"][n]["colour_only"]) > 1]:
             c = o["presets"][name]["cost"]
             pn = c["per_node"]
             L.append(f"| {name} | {o['presets'][name]['colour_turbulences_per_layer']} | "

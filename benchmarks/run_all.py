@@ -90,10 +90,21 @@ def main(argv=None) -> int:
                                       docs / "front.json", "--workdir", out / "renders",
                                       "--json", out / "quality.json",
                                       *(["--targets", "0.03"] if args.quick else [])], log)
-        (out / "run.json").write_text(json.dumps(
-            {"seconds": timings, "total_seconds": time.perf_counter() - t_all,
-             "cpu_seconds": CPU, "total_cpu_seconds": sum(CPU.values()),
-             "quick": args.quick}, indent=1))
+        if not args.report_only:
+            record = {"seconds": timings, "total_seconds": time.perf_counter() - t_all,
+                      "cpu_seconds": CPU, "total_cpu_seconds": sum(CPU.values()),
+                      "quick": args.quick}
+            old = out / "run.json"
+            if args.only and old.is_file():      # a partial run updates the full run's record
+                prev = json.loads(old.read_text())
+                record["seconds"] = {**prev.get("seconds", {}), **timings}
+                record["cpu_seconds"] = {**prev.get("cpu_seconds", {}), **CPU}
+                record["total_seconds"] = sum(record["seconds"].values())
+                if len(record["cpu_seconds"]) >= len(record["seconds"]):
+                    record["total_cpu_seconds"] = sum(record["cpu_seconds"].values())
+                else:
+                    record.pop("total_cpu_seconds")
+            old.write_text(json.dumps(record, indent=1))
         run([py, HERE / "report.py", *common], log)
     print(f"done in {time.perf_counter() - t_all:.0f} s: {docs / 'report.md'}"
           + (f"; FAILED: {', '.join(FAILED)}" if FAILED else ""))
