@@ -70,6 +70,14 @@ class _RTCPanel:
     bl_category = CATEGORY
 
 
+class _SceneSectionPanel(_RTCPanel):
+    """A panel that shows only once the scene has its layer list."""
+
+    @classmethod
+    def poll(cls, context):
+        return _has_layers(context)
+
+
 class RTC_PT_scene(_RTCPanel, bpy.types.Panel):
     bl_label = "RTC Scene"
     bl_idname = "RTC_PT_scene"
@@ -109,13 +117,10 @@ class RTC_PT_scene_notes(_RTCPanel, bpy.types.Panel):
             col.label(text=line)
 
 
-class RTC_PT_terrain(_RTCPanel, bpy.types.Panel):
+class RTC_PT_terrain(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Terrain"
     bl_idname = "RTC_PT_terrain"
 
-    @classmethod
-    def poll(cls, context):
-        return _has_layers(context)
 
     def draw(self, context):
         layout = _split(self.layout)
@@ -168,13 +173,10 @@ class RTC_PT_terrain(_RTCPanel, bpy.types.Panel):
         col.prop(props, "terrain_object", text="Object")
 
 
-class RTC_PT_layers(_RTCPanel, bpy.types.Panel):
+class RTC_PT_layers(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Layers"
     bl_idname = "RTC_PT_layers"
 
-    @classmethod
-    def poll(cls, context):
-        return _has_layers(context)
 
     def draw(self, context):
         layout = self.layout
@@ -301,14 +303,11 @@ class RTC_PT_layer_conditions(_LayerSubPanel, bpy.types.Panel):
                         depress=bool(props.coverage_preview))
 
 
-class RTC_PT_camera(_RTCPanel, bpy.types.Panel):
+class RTC_PT_camera(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Camera"
     bl_idname = "RTC_PT_camera"
     bl_options = {"DEFAULT_CLOSED"}
 
-    @classmethod
-    def poll(cls, context):
-        return _has_layers(context)
 
     def draw(self, context):
         layout = _split(self.layout)
@@ -323,14 +322,11 @@ class RTC_PT_camera(_RTCPanel, bpy.types.Panel):
         col.prop(cam, "fov_deg")
 
 
-class RTC_PT_sun(_RTCPanel, bpy.types.Panel):
+class RTC_PT_sun(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Sun"
     bl_idname = "RTC_PT_sun"
     bl_options = {"DEFAULT_CLOSED"}
 
-    @classmethod
-    def poll(cls, context):
-        return _has_layers(context)
 
     def draw(self, context):
         layout = _split(self.layout)
@@ -344,14 +340,11 @@ class RTC_PT_sun(_RTCPanel, bpy.types.Panel):
         layout.prop(sun, "colour")
 
 
-class RTC_PT_ambient(_RTCPanel, bpy.types.Panel):
+class RTC_PT_ambient(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Ambient"
     bl_idname = "RTC_PT_ambient"
     bl_options = {"DEFAULT_CLOSED"}
 
-    @classmethod
-    def poll(cls, context):
-        return _has_layers(context)
 
     def draw(self, context):
         layout = _split(self.layout)
@@ -360,14 +353,11 @@ class RTC_PT_ambient(_RTCPanel, bpy.types.Panel):
         layout.prop(amb, "strength")
 
 
-class RTC_PT_effects(_RTCPanel, bpy.types.Panel):
+class RTC_PT_effects(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Effects"
     bl_idname = "RTC_PT_effects"
     bl_options = {"DEFAULT_CLOSED"}
 
-    @classmethod
-    def poll(cls, context):
-        return _has_layers(context)
 
     def draw(self, context):
         layout = _split(self.layout)
@@ -395,13 +385,10 @@ class RTC_PT_effects(_RTCPanel, bpy.types.Panel):
         sub.prop(e.water, "wave_frequency")
 
 
-class RTC_PT_render(_RTCPanel, bpy.types.Panel):
+class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Render"
     bl_idname = "RTC_PT_render"
 
-    @classmethod
-    def poll(cls, context):
-        return _has_layers(context)
 
     def draw(self, context):
         layout = _split(self.layout)
