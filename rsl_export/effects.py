@@ -138,20 +138,44 @@ def atmosphere_request(fx: EffectsPlan) -> list:
             f"\"color haze\" [{rgb}]"]
 
 
-def water_polygon(fx: EffectsPlan) -> list:
-    """RIB lines of the water plane (empty without water)."""
+#: Quads along each side of the water's grid (the plane is cut so that the camera's culling can
+#: leave out what it cannot see: Aqsis drops geometry reaching across the eye plane).
+WATER_GRID = 64
+
+
+def water_polygon(fx: EffectsPlan, cull=None) -> list:
+    """RIB lines of the water plane (empty without water): a grid of quads over the map at
+    the water level, without the quads that ``cull`` (a ``rib_writer.ViewCull``) cannot see."""
     if fx.water is None:
         return []
     w = fx.water
     hx, hy = w.half_extent_m
-    z = w.level_m
-    corners = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
-    pts = " ".join(f"{format_float(np.float32(x))} {format_float(np.float32(y))} "
-                   f"{format_float(np.float32(z))}" for x, y in corners)
+    z = np.float32(w.level_m)
+    n = WATER_GRID
+    xs = np.linspace(-hx, hx, n + 1).astype(np.float32)
+    ys = np.linspace(-hy, hy, n + 1).astype(np.float32)
+    gx, gy = np.meshgrid(xs, ys)
+    corners = np.stack([gx, gy, np.full_like(gx, z)], axis=-1).astype(np.float64)
+    keep = np.ones((n, n), dtype=bool)
+    if cull is not None:
+        out = cull.outside(cull.camera_points(corners))                  # (n+1, n+1, 5)
+        quad_out = out[:-1, :-1] & out[1:, :-1] & out[1:, 1:] & out[:-1, 1:]
+        keep = ~quad_out.any(axis=-1)
+    if not keep.any():
+        return ["  # water: not in view"]
+    vid = np.arange((n + 1) * (n + 1)).reshape(n + 1, n + 1)
+    qi, qj = np.nonzero(keep)
+    quads = np.stack([vid[qi, qj], vid[qi, qj + 1], vid[qi + 1, qj + 1], vid[qi + 1, qj]], axis=-1)
+    used, inverse = np.unique(quads.ravel(), return_inverse=True)
+    pts = corners.reshape(-1, 3)[used].astype(np.float32)
+    p_txt = " ".join(format_float(v) for v in pts.ravel())
+    idx = " ".join(str(int(i)) for i in inverse)
     return ["  AttributeBegin",
-            f"    # water at {format_float(np.float32(z))} m above the lowest sample, over the map",
+            "    Attribute \"identifier\" \"string name\" [\"water\"]",
+            f"    # water at {format_float(z)} m above the lowest sample, over the map: "
+            f"{len(quads)} of {n}x{n} quads in view",
             f"    Surface \"{WATER_SHADER}\"",
-            f"    Polygon \"P\" [{pts}]",
+            f"    PointsPolygons [{' '.join(['4'] * len(quads))}] [{idx}] \"P\" [{p_txt}]",
             "  AttributeEnd"]
 
 

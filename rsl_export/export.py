@@ -29,24 +29,32 @@ from ..terrain_model.scene import Scene, validate_scene
 from ..terrain_model.terrain import decimate as decimate_heightmap
 from ..terrain_model.terrain import load_terrain, plan_for
 from .effects import effect_files, render_effect_shaders
-from .modules import MODULE_FILES, layer_symbols, shader_parameters
+from .modules import AOV_LINEAR, MODULE_FILES, aov_mask_names, layer_symbols, shader_parameters
 from .rib_writer import RIB_FILE, write_rib
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
+from .world import SKY_FILE, SKY_TEXTURE, SKY_TIFF, sky_imager_sl, write_sky_tiff
 
 __all__ = ["export_scene", "add_cli_arguments", "run_cli", "EXPORT_FILES", "ExportError"]
 
 #: Every file an export of a scene without effects writes, in this order (effect shaders
 #: come between the modules and the RIB: :func:`export_files`).
-EXPORT_FILES = MODULE_FILES + (RIB_FILE,)
+EXPORT_FILES = MODULE_FILES + (SKY_FILE, RIB_FILE)
 
 
-def export_files(fx) -> tuple:
-    """The files an export writes for the effects plan ``fx``, in order."""
-    return MODULE_FILES + effect_files(fx) + (RIB_FILE,)
+def export_files(fx, sky_image: bool = False) -> tuple:
+    """The files an export writes for the effects plan ``fx``, in order (``sky_image``: a
+    picture of the sky was given)."""
+    return MODULE_FILES + (SKY_FILE,) + effect_files(fx) + ((SKY_TIFF,) if sky_image else ()) \
+        + (RIB_FILE,)
 
 #: Up to this many samples the RIB notes the decimation's RMS height error
 #: (``terrain.decimate`` re-interpolates the whole map in float64 to measure it).
 _RMS_LIMIT = 2049 * 2049
+
+
+def aov_names(plan) -> list:
+    """The AOVs an ``aovs=True`` export displays: every layer's effective mask, the linear colour."""
+    return aov_mask_names(layer_symbols(plan)) + [AOV_LINEAR]
 
 
 def _check_decimate(decimate, out_dir) -> int:
@@ -84,13 +92,18 @@ def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:
     return False
 
 
-def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx) -> None:
+def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx,
+               sky_image=None, aovs=False) -> None:
     symbols = layer_symbols(plan)
     write_shader_modules(folder, plan, scene_name=scene.name, version=version)
+    with open(folder / SKY_FILE, "w", encoding="ascii", newline="\n") as fh:
+        fh.write(sky_imager_sl(scene.name, version))
     for name, text in render_effect_shaders(scene, fx, scene_name=scene.name,
                                             version=version).items():
         with open(folder / name, "w", encoding="ascii", newline="\n") as fh:
             fh.write(text)
+    if sky_image is not None:
+        write_sky_tiff(folder / SKY_TIFF, sky_image)
     note = ""
     if factor > 1 and heightmap.rows * heightmap.cols <= _RMS_LIMIT:
         # terrain.decimate keeps the same samples; it also measures what dropping them costs
@@ -98,11 +111,14 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
         note = f"decimation height RMS error {rms:.4g} m"
     with open(folder / RIB_FILE, "w", encoding="ascii", newline="\n", buffering=1 << 20) as fh:
         write_rib(fh, scene, heightmap, plan, shader_parameters(plan, symbols), version=version,
-                  decimate=factor, decimation_note=note, effects=fx)
+                  decimate=factor, decimation_note=note, effects=fx,
+                  skymap=SKY_TEXTURE if sky_image is not None else "",
+                  aovs=aov_names(plan) if aovs else ())
 
 
 def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
-                 decimate: int | None = None) -> list[pathlib.Path]:
+                 decimate: int | None = None, sky_image=None,
+                 aovs: bool = False) -> list[pathlib.Path]:
     """Write the scene's RSL modules and ``terrain.rib`` into ``out_dir``.
 
     Parameters
@@ -123,6 +139,14 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         Keep only every n-th sample (and the last) for the RIB's patch mesh;
         the shaders' height range and the camera's ground height still come
         from the full map.
+    sky_image : (H, W, 3) array, optional
+        Linear RGB of the world in latitude-longitude (``node_groups.world_bake``);
+        written as ``rtc_sky.tif``, turned into a texture by the RIB and shown
+        behind the terrain by the ``rtc_sky`` imager. Without it the imager
+        shows the colour sky, or the physical sky's mean radiance.
+    aovs : bool
+        Also write each layer's effective mask and the linear colour as float TIFFs
+        next to the image when rendered (:func:`aov_names` + ``.exr``, float).
 
     Returns
     -------
@@ -143,7 +167,13 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
                           "fill or reject no-data samples when loading it")
     plan = plan_for(scene, hm)
     fx = plan_effects(scene, hm)
-    names = export_files(fx)
+    if sky_image is not None:
+        sky_image = np.asarray(sky_image, dtype=np.float32)
+        if sky_image.ndim != 3 or sky_image.shape[2] < 3 or min(sky_image.shape[:2]) < 2 \
+                or not np.isfinite(sky_image[..., :3]).all():
+            raise ExportError(out_dir, f"the sky picture of shape {sky_image.shape} is not a finite "
+                              "(rows, columns, 3) RGB image")
+    names = export_files(fx, sky_image is not None)
     version = rtc_version()
 
     parent = out_dir.parent
@@ -155,7 +185,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         raise ExportError(out_dir, f"cannot create a temporary folder: {exc.strerror or exc}") from None
     try:
         try:
-            _write_all(tmp, scene, hm, plan, factor, version, fx)
+            _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs)
         except ValueError as exc:
             raise ExportError(out_dir, str(exc)) from None
         except OSError as exc:
@@ -194,6 +224,9 @@ def add_cli_arguments(parser) -> None:
                         help="write into a non-empty folder, replacing the exported files")
     parser.add_argument("--decimate", type=int, default=None, metavar="N",
                         help="keep every N-th heightmap sample in the RIB's patch mesh")
+    parser.add_argument("--render", action="store_true",
+                        help="then compile every shader with aqsl and render terrain.tiff with "
+                             "aqsis (Aqsis 1.8: PATH, or RTC_AQSIS=prefix)")
 
 
 def run_cli(args, stdout=None, stderr=None) -> int:

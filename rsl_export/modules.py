@@ -33,6 +33,7 @@ from .identifiers import unique_identifiers
 from .numbers import format_float, format_int
 
 __all__ = ["SHADER_NAME", "MODULE_FILES", "ShaderParameter", "LayerSymbols", "layer_symbols",
+           "AOV_MASK_PREFIX", "AOV_LINEAR", "aov_mask_names",
            "shader_parameters", "render_modules", "comment_text"]
 
 #: The surface shader's name (its file is ``terrain_shader.sl``, compiled ``terrain_shader.slx``).
@@ -120,6 +121,17 @@ def shader_parameters(plan: ScenePlan, symbols=None) -> list[ShaderParameter]:
             rgb = tuple(_F32(c) for c in lp.colours_linear[k])
             out.append(ShaderParameter("color", f"c{k + 1}_{sym.ident}", rgb, f"{sym.macro}_C{k + 1}"))
     return out
+
+
+#: Arbitrary output variables of ``terrain_shader`` (``Display "+file" ... "<name>"``): each
+#: layer's effective mask (its coverage after its ancestors') and the linear unlit-by-haze colour.
+AOV_MASK_PREFIX = "out_eff_"
+AOV_LINEAR = "out_linear"
+
+
+def aov_mask_names(symbols) -> list:
+    """The shader's effective-mask AOV names, one per layer in pre-order."""
+    return [f"{AOV_MASK_PREFIX}{sym.ident}" for sym in symbols]
 
 
 # --------------------------------------------------------------------------
@@ -365,7 +377,9 @@ def _bump_h(feat, head) -> str:
                 "    float tb = rtc_turbulence(Psh, freq, amp, octaves, persistence, offset);",
                 "    point Pb = Pcur + size * tb * Nup;",
                 "    normal Nb = normalize(calculatenormal(Pb));",
-                "    return Nb . Nup < 0 ? -Nb : Nb;",
+                "    /* into a variable first: Aqsis 1.8.4 crashes on returning ?: of a varying normal */",
+                "    normal Nr = Nb . Nup < 0 ? -Nb : Nb;",
+                "    return Nr;",
                 "}"]
     out += ["", f"#endif /* {g} */", ""]
     return "\n".join(out)
@@ -451,6 +465,8 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
                   " * the setting.h values as defaults (the RIB passes the same values). */",
                   f"surface {SHADER_NAME}("]
     decls = [f"    {p.type} {p.name} = {p.rsl_default()}" for p in params]
+    decls += [f"    output varying float {name} = 0" for name in aov_mask_names(symbols)]
+    decls.append(f"    output varying color {AOV_LINEAR} = 0")
     out.append(";\n".join(decls))
     out += [")", "{", "    point Psh = transform(\"shader\", P);"]
     if feat.height:
@@ -498,11 +514,14 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
         lit = f"rtc_lit({colour}, {normal}, Ka_{i}, Kd_{i})"
         if lp.is_root:
             out.append(f"    color result = {lit};")
+            out.append(f"    {AOV_MASK_PREFIX}{i} = 1;")
         elif eff[lp.index] is None:
             out.append(f"    result = {lit};  /* no limits here or above: covers its parent fully */")
+            out.append(f"    {AOV_MASK_PREFIX}{i} = 1;")
         else:
             out.append(f"    result = mix(result, {lit}, {eff[lp.index]});")
-    out += ["", "    Oi = Os;", "    Ci = Oi * result;", "}", ""]
+            out.append(f"    {AOV_MASK_PREFIX}{i} = {eff[lp.index]};")
+    out += ["", "    Oi = Os;", "    Ci = Oi * result;", f"    {AOV_LINEAR} = result;", "}", ""]
     return "\n".join(out)
 
 

@@ -35,6 +35,7 @@ transform of the Blender render. Aqsis lights cast no shadows here.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -44,7 +45,7 @@ from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.plan import ScenePlan
 from ..terrain_model.scene import Scene
 from ..terrain_model.terrain import sun_direction
-from .modules import SHADER_NAME, ShaderParameter, comment_text
+from .modules import AOV_LINEAR, SHADER_NAME, ShaderParameter, comment_text
 from .numbers import format_float, format_float_array, format_int
 
 __all__ = ["RIB_FILE", "IMAGE_FILE", "camera_world_matrix", "world_to_camera_rib",
@@ -53,6 +54,8 @@ __all__ = ["RIB_FILE", "IMAGE_FILE", "camera_world_matrix", "world_to_camera_rib
 
 RIB_FILE = "terrain.rib"
 IMAGE_FILE = "terrain.tiff"
+#: Near clipping distance (metres), as the Blender camera's clip_start.
+CLIP_NEAR_M = 0.01
 
 
 # --------------------------------------------------------------------------
@@ -225,13 +228,243 @@ def _patch_rows(heightmap: Heightmap, decimate: int):
 
 
 # --------------------------------------------------------------------------
+# Terrain tiles: the patch mesh in pieces, cut to what the camera sees
+# --------------------------------------------------------------------------
+
+#: Patches along each side of one tile (one ``PatchMesh`` of (T + 3)² control points).
+TILE_PATCHES = 32
+#: Extra field of view (fraction of the half-angle tangents) kept around the frustum when
+#: culling, for the pixel filter's reach.
+CULL_MARGIN = 0.05
+#: Aqsis splits a primitive whose bound reaches the eye plane (camera z ≤ FLT_EPSILON) and drops
+#: it after its eyesplits limit with a warning; a tile whose bound reaches this camera z is
+#: written as single patches, each of which the culling has kept.
+EYE_PLANE_Z = 1e-3
+
+
+@dataclasses.dataclass(frozen=True)
+class ViewCull:
+    """The perspective camera's frustum in world space, for culling patches by their hulls."""
+
+    transform: np.ndarray
+    """4×4 world → RenderMan camera (row-vector form)."""
+    tan_x: float
+    tan_y: float
+    near: float
+
+    def camera_points(self, pts: np.ndarray) -> np.ndarray:
+        """(..., 3) world points → float32 RenderMan camera space."""
+        m = self.transform.astype(np.float32)
+        return np.asarray(pts, dtype=np.float32) @ m[:3, :3] + m[3, :3]
+
+    def outside_plane(self, cam: np.ndarray, k: int) -> np.ndarray:
+        """(...) bool: camera-space points outside frustum plane k (0 near, 1–4 the sides)."""
+        x, y, z = cam[..., 0], cam[..., 1], cam[..., 2]
+        if k == 0:
+            return z < self.near
+        if k == 1:
+            return x < -self.tan_x * z
+        if k == 2:
+            return x > self.tan_x * z
+        if k == 3:
+            return y < -self.tan_y * z
+        return y > self.tan_y * z
+
+    def outside(self, cam: np.ndarray) -> np.ndarray:
+        """(..., 5) bool: camera-space points outside each frustum plane."""
+        return np.stack([self.outside_plane(cam, k) for k in range(5)], axis=-1)
+
+    def hidden(self, cam: np.ndarray) -> np.ndarray:
+        """(R−3, C−3) bool for a (R, C, 3) camera-space control grid: patches whose 16 control
+        points (the convex hull holds the patch) all lie outside one frustum plane."""
+        out = np.zeros((cam.shape[0] - 3, cam.shape[1] - 3), dtype=bool)
+        for k in range(5):
+            out |= _window_all(self.outside_plane(cam, k))
+        return out
+
+
+def _window_all(a: np.ndarray) -> np.ndarray:
+    """AND over every 4×4 window of the first two axes: (R, C, ...) → (R−3, C−3, ...)."""
+    r = a[:-3] & a[1:-2] & a[2:-1] & a[3:]
+    return r[:, :-3] & r[:, 1:-2] & r[:, 2:-1] & r[:, 3:]
+
+
+def _window_min(a: np.ndarray) -> np.ndarray:
+    r = np.minimum(np.minimum(a[:-3], a[1:-2]), np.minimum(a[2:-1], a[3:]))
+    return np.minimum(np.minimum(r[:, :-3], r[:, 1:-2]), np.minimum(r[:, 2:-1], r[:, 3:]))
+
+
+@dataclasses.dataclass
+class TileStats:
+    """What the terrain writer emitted (for notes and tests)."""
+
+    patches: int = 0
+    tiles: int = 0
+    single_patches: int = 0
+    culled_patches: int = 0
+    eye_plane_pieces: int = 0
+    """Refined pieces still across the eye plane after :data:`MAX_REFINE_PIECES`, left out."""
+
+
+def _control_bands(heightmap: Heightmap, decimate: int, tile: int):
+    """Yield (x_row, ys (k,), zs (k, nu)) float32 bands of tile + 3 control rows, overlapping by 3."""
+    xs, _, _, _ = control_point_grid(heightmap, decimate)
+    x_row = _with_phantoms(xs).astype(np.float32)
+    ys, zs = [], []
+    for y, z in _patch_rows(heightmap, decimate):
+        ys.append(y)
+        zs.append(z)
+        if len(ys) == tile + 3:
+            yield x_row, np.array(ys, dtype=np.float32), np.array(zs, dtype=np.float32)
+            ys, zs = ys[-3:], zs[-3:]
+    if len(ys) > 3:
+        yield x_row, np.array(ys, dtype=np.float32), np.array(zs, dtype=np.float32)
+
+
+def _points_text(xt, yt, zt) -> str:
+    """Rows of "x y z" triples: xt (cols,) strings, yt (rows,) strings, zt (rows, cols) strings."""
+    return "\n".join(" ".join(f"{a} {yr} {b}" for a, b in zip(xt, zrow))
+                     for yr, zrow in zip(yt, zt))
+
+
+def _emit_mesh(w, xt, yt, zs, r0, r1, c0, c1, indent, stats) -> None:
+    """Patches rows r0..r1, columns c0..c1 of the band as one PatchMesh (control points
+    r0..r1+3, c0..c1+3), formatted here so that memory stays one mesh's text."""
+    zt = [format_float_array(z[c0:c1 + 3]) for z in zs[r0:r1 + 3]]
+    stats.tiles += 1
+    w(f"{indent}PatchMesh \"bicubic\" {c1 - c0 + 3} \"nonperiodic\" {r1 - r0 + 3} \"nonperiodic\" "
+      "\"P\" [\n")
+    w(_points_text(xt[c0:c1 + 3], yt[r0:r1 + 3], zt))
+    w(f"\n{indent}]\n")
+
+
+#: B-spline refinement of one segment's 4 control points into the 5 of its two halves
+#: (edge points (P_i + P_i+1)/2, vertex points (P_i-1 + 6 P_i + P_i+1)/8).
+_REFINE = np.array([[4, 4, 0, 0], [1, 6, 1, 0], [0, 4, 4, 0], [0, 1, 6, 1], [0, 0, 4, 4]],
+                   dtype=np.float64) / 8.0
+#: Refinement of one patch stops after this many pieces: what still reaches across the eye
+#: plane then is left out (Aqsis would drop it too, after its eyesplits, with a warning) and
+#: counted in ``TileStats.eye_plane_pieces``.
+MAX_REFINE_PIECES = 256
+
+
+def _emit_refined(w, net, cull, indent, stats, depth=0) -> None:
+    """One bicubic B-spline patch (4×4×3 control net) that reaches the eye plane: split into
+    four (exact knot insertion), breadth first, until each piece is outside the frustum (left
+    out) or clear of the eye plane (written as a ``Patch``), at most
+    :data:`MAX_REFINE_PIECES` pieces."""
+    queue = [net]
+    done = 0
+    while queue and done < MAX_REFINE_PIECES:
+        piece = queue.pop(0)
+        done += 1
+        cam = cull.camera_points(piece.reshape(-1, 3)).astype(np.float64)
+        if any(cull.outside_plane(cam, k).all() for k in range(5)):
+            continue
+        if cam[:, 2].min() > EYE_PLANE_Z:
+            stats.single_patches += 1
+            txt = " ".join(format_float(np.float32(v)) for v in piece.ravel())
+            w(f"{indent}Patch \"bicubic\" \"P\" [{txt}]\n")
+            continue
+        fine = np.einsum("ia,jb,abk->ijk", _REFINE, _REFINE, piece)     # 5×5×3
+        queue += [fine[i:i + 4, j:j + 4] for i in (0, 1) for j in (0, 1)]
+    stats.eye_plane_pieces += len(queue)
+
+
+def _emit_region(w, xt, yt, zs, needed, zmin, r0, r1, c0, c1, indent, stats, cull) -> None:
+    """Quadtree: a region with no needed patch is left out; one clear of the eye plane is one
+    PatchMesh; otherwise it is halved along its longer side, down to single patches."""
+    if not needed[r0:r1, c0:c1].any():
+        return
+    if float(zmin[r0:r1, c0:c1].min()) > EYE_PLANE_Z:
+        _emit_mesh(w, xt, yt, zs, r0, r1, c0, c1, indent, stats)
+        return
+    if r1 - r0 == 1 and c1 - c0 == 1:
+        net = np.empty((4, 4, 3), dtype=np.float64)
+        net[..., 0] = np.asarray([float(v) for v in xt[c0:c0 + 4]])[None, :]
+        net[..., 1] = np.asarray([float(v) for v in yt[r0:r0 + 4]])[:, None]
+        net[..., 2] = zs[r0:r0 + 4, c0:c0 + 4]
+        _emit_refined(w, net, cull, indent, stats)
+        return
+    if r1 - r0 >= c1 - c0:
+        m = (r0 + r1) // 2
+        _emit_region(w, xt, yt, zs, needed, zmin, r0, m, c0, c1, indent, stats, cull)
+        _emit_region(w, xt, yt, zs, needed, zmin, m, r1, c0, c1, indent, stats, cull)
+    else:
+        m = (c0 + c1) // 2
+        _emit_region(w, xt, yt, zs, needed, zmin, r0, r1, c0, m, indent, stats, cull)
+        _emit_region(w, xt, yt, zs, needed, zmin, r0, r1, m, c1, indent, stats, cull)
+
+
+def write_terrain_tiles(w, heightmap: Heightmap, decimate: int, *, cull: ViewCull | None = None,
+                        tile: int = TILE_PATCHES, indent: str = "    ") -> TileStats:
+    """Write the terrain as ``PatchMesh`` tiles (B-spline basis already set), streaming.
+
+    Tiles of ``tile``² patches share their 3 border rows/columns of control points, so the
+    surface is exactly the one patch mesh's. With ``cull``, a patch whose 16 control points
+    (its convex hull holds it) all lie outside one plane of the view frustum is not needed;
+    a tile with no needed patch is left out, and a tile whose control points reach the eye
+    plane is halved (a quadtree) until each piece is clear of it or a single needed patch,
+    which is refined (exact B-spline subdivision) into ``Patch "bicubic"`` pieces clear of the
+    eye plane — so Aqsis never has to split geometry across the eye plane.
+    """
+    stats = TileStats()
+    for x_row, ys, zs in _control_bands(heightmap, decimate, tile):
+        nr, nu = zs.shape
+        npr, npc = nr - 3, nu - 3
+        stats.patches += npr * npc
+        if cull is not None:
+            pts = np.empty((nr, nu, 3), dtype=np.float32)
+            pts[..., 0] = x_row[None, :]
+            pts[..., 1] = ys[:, None]
+            pts[..., 2] = zs
+            cam = cull.camera_points(pts)
+            needed = ~cull.hidden(cam)                                   # (npr, npc)
+            zmin_patch = _window_min(cam[..., 2])
+            del pts, cam
+        xt = format_float_array(x_row)
+        yt = [format_float(y) for y in ys]
+        for c0 in range(0, npc, tile):
+            c1 = min(c0 + tile, npc)
+            if cull is None:
+                _emit_mesh(w, xt, yt, zs, 0, npr, c0, c1, indent, stats)
+                continue
+            need = needed[:, c0:c1]
+            stats.culled_patches += int(need.size - need.sum())
+            _emit_region(w, xt, yt, zs, needed, zmin_patch, 0, npr, c0, c1, indent, stats, cull)
+    return stats
+
+
+# --------------------------------------------------------------------------
 # The file
 # --------------------------------------------------------------------------
 
+def _shadow_decimation(heightmap: Heightmap, decimate: int, resolution: int) -> int:
+    """Decimation for the depth map's terrain: about one control point per texel, never finer
+    than the beauty pass."""
+    longest = max(heightmap.rows, heightmap.cols)
+    return max(int(decimate), int(math.ceil(longest / max(resolution, 1))))
+
+
+def default_shadow_resolution(scene: Scene) -> int:
+    """Depth-map texels along its longer side: 4 per pixel of the image's longer side,
+    256 to 2048."""
+    from .world import SHADOW_RESOLUTION
+
+    return int(min(SHADOW_RESOLUTION, max(256, 4 * max(scene.image.width, scene.image.height))))
+
+
+def casts_shadows(scene: Scene) -> bool:
+    """The sun casts shadows when it is above the horizon and shines."""
+    return scene.sun.elevation_deg > 0.0 and scene.sun.strength > 0.0
+
+
 def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameters, *,
               version: str, decimate: int = 1, decimation_note: str = "",
-              display_file: str = IMAGE_FILE, shader: str = SHADER_NAME, effects=None) -> None:
-    """Write the RIB scene to the text file ``fh``, streaming the patch mesh row by row.
+              display_file: str = IMAGE_FILE, shader: str = SHADER_NAME, effects=None,
+              shadows: bool | None = None, skymap: str = "",
+              shadow_resolution: int | None = None, aovs=()) -> TileStats:
+    """Write the RIB scene to the text file ``fh``, streaming the patch mesh row band by band.
 
     ``heightmap`` is the terrain as Cycles sees it (z is measured from its
     lowest sample); ``decimate`` keeps every n-th sample for the patch mesh
@@ -239,9 +472,15 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     height raises ValueError when its row is reached (``export_scene`` checks first).
     ``effects`` (an ``EffectsPlan``) adds the haze ``Atmosphere``, the water
     ``Polygon`` and, for a physical sky, an ambient light of the sky's mean
-    radiance (``effects.py``).
+    radiance (``effects.py``). ``shadows`` (default: :func:`casts_shadows`) adds
+    the sun's depth-map frame; ``skymap`` names a lat-long texture of the sky
+    for the ``rtc_sky`` imager; ``aovs`` names shader outputs to write as extra float
+    OpenEXR displays ``<name>.exr`` (``modules.aov_mask_names``, ``AOV_LINEAR``). Returns what
+    was written of the terrain.
     """
     from .effects import ambient_for_sky, atmosphere_request, water_polygon
+    from .world import (SHADOW_DEPTH, SHADOW_MAP, SHADOW_RESOLUTION, make_texture_request,
+                        sky_request, sun_view)
 
     rows, cols = heightmap.heights.shape
     if rows < 2 or cols < 2:
@@ -249,6 +488,8 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     im = scene.image
     cam = scene.camera
     w = fh.write
+    shadows = casts_shadows(scene) if shadows is None else bool(shadows)
+    shadow_res = int(shadow_resolution or default_shadow_resolution(scene))
 
     position = camera_position(scene, heightmap)
     cam_matrix = camera_world_matrix(position, cam.heading_deg, cam.pitch_deg)
@@ -258,6 +499,7 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     ex, ey = heightmap.extent_m
     reach = math.hypot(ex, ey) + heightmap.range_m + abs(float(position[2]))
     far = max(1000.0, 4.0 * reach)
+    near = CLIP_NEAR_M
 
     sun_dir = sun_direction(scene.sun.azimuth_deg, scene.sun.elevation_deg)
     sun_rgb = srgb_to_linear(scene.sun.colour)
@@ -267,61 +509,114 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     sky_ambient = ambient_for_sky(scene, effects) if effects is not None else None
     if sky_ambient is not None:
         amb_strength, amb_rgb = sky_ambient
-        amb_note = "the physical sky's mean radiance (the sky itself is not exported)"
+        amb_note = "the physical sky's mean radiance (the sky itself is the rtc_sky imager)"
 
     xs, ys, _, _ = control_point_grid(heightmap, decimate)
     nu, nv = len(xs) + 2, len(ys) + 2
+    note = f"; {comment_text(decimation_note)}" if decimation_note else ""
 
     w("##RenderMan RIB\n")
     w(f"# {RIB_FILE} -- written by RTC Terrain {comment_text(version)} from the scene "
       f"\"{comment_text(scene.name)}\".\n")
-    w("# Render (see docs/aqsis.md):  aqsl -I. terrain_shader.sl  &&  aqsis terrain.rib\n")
+    w("# Render (see docs/aqsis.md): compile every .sl here with aqsl, then  aqsis terrain.rib\n")
     w("# World space = the terrain's object space: x east, y north, z up, metres,\n")
     w("# z = height above the lowest sample. RenderMan camera space: left-handed, y up, +z forward.\n")
     w('Option "searchpath" "shader" [".:&"]\n')
-    w(f"Format {format_int(im.width)} {format_int(im.height)} 1\n")
-    w(f"# image samples {format_int(im.samples)} -> ceil(sqrt) per axis\n")
-    w(f"PixelSamples {ps} {ps}\n")
-    w("# gain 1, gamma 2.2: close to the sRGB display transform of the Blender render\n")
-    w("Exposure 1 2.2\n")
-    w(f"Display {rib_string(display_file)} \"file\" \"rgb\"\n")
-    w(f"# horizontal FOV {format_float(cam.fov_deg)} deg -> RenderMan fov across the smaller "
+
+    if shadows:
+        tmax = float(heightmap.range_m) + 1.0
+        sv = sun_view(heightmap.extent_m, tmax, sun_dir, shadow_res)
+        sdec = _shadow_decimation(heightmap, decimate, max(sv.resolution))
+        w("# Frame 1: the terrain's depth seen from the sun (orthographic), for the shadow map;\n")
+        w("# midpoint depth: halfway between the first and second surface, so nothing shadows itself\n")
+        w("FrameBegin 1\n")
+        w(f"  Format {sv.resolution[0]} {sv.resolution[1]} 1\n")
+        w("  PixelSamples 1 1\n")
+        w("  PixelFilter \"box\" 1 1\n")
+        w("  ShadingRate 4\n")
+        w("  Hider \"hidden\" \"depthfilter\" \"midpoint\"\n")
+        w(f"  Display {rib_string(SHADOW_DEPTH)} \"zfile\" \"z\"\n")
+        w("  Projection \"orthographic\"\n")
+        x0, x1, y0, y1 = sv.window
+        w(f"  ScreenWindow {format_float(x0)} {format_float(x1)} {format_float(y0)} {format_float(y1)}\n")
+        w(f"  Clipping {format_float(sv.near)} {format_float(sv.far)}\n")
+        w(f"  Transform {_array(sv.transform.ravel())}\n")
+        w("  WorldBegin\n")
+        w("    AttributeBegin\n")
+        w("      Attribute \"identifier\" \"string name\" [\"terrain (sun depth)\"]\n")
+        w("      Surface \"constant\"\n")
+        w("      Basis \"b-spline\" 1 \"b-spline\" 1\n")
+        w(f"      # decimate {sdec}: about one control point per depth texel\n")
+        write_terrain_tiles(w, heightmap, sdec, indent="      ")
+        w("    AttributeEnd\n")
+        w("  WorldEnd\n")
+        w("FrameEnd\n")
+        w(f"MakeShadow {rib_string(SHADOW_DEPTH)} {rib_string(SHADOW_MAP)}\n")
+
+    if skymap:
+        w("# the picture of Cycles' world (lat-long) as a texture for the rtc_sky imager\n")
+        w(make_texture_request() + "\n")
+    w("# Frame 2: the picture\n")
+    w("FrameBegin 2\n")
+    w(f"  Format {format_int(im.width)} {format_int(im.height)} 1\n")
+    w(f"  # image samples {format_int(im.samples)} -> ceil(sqrt) per axis\n")
+    w(f"  PixelSamples {ps} {ps}\n")
+    w("  # Cycles' pixel filter: Blackman-Harris 1.5 px; the nearest RenderMan filter\n")
+    w("  PixelFilter \"gaussian\" 1.5 1.5\n")
+    w("  ShadingRate 1\n")
+    w("  # no gain or gamma here: the rtc_sky imager writes the sRGB transfer function exactly\n")
+    w("  Exposure 1 1\n")
+    w("  Quantize \"rgba\" 255 0 255 0.5\n")
+    w(f"  Display {rib_string(display_file)} \"file\" \"rgb\"\n")
+    for name in aovs:
+        kind = "color" if name == AOV_LINEAR else "float"
+        w(f"  Declare {rib_string(name)} \"varying {kind}\"\n")
+        w(f"  Display {rib_string('+' + name + '.exr')} \"exr\" {rib_string(name)} "
+          "\"quantize\" [0 0 0 0] \"string exrpixeltype\" [\"float\"]\n")
+    w(f"  # the world behind the terrain (Cycles' world as the camera sees it) and sRGB\n")
+    w(f"  {sky_request(scene, effects, cam_matrix, im.width, im.height, skymap=skymap)}\n")
+    w(f"  # horizontal FOV {format_float(cam.fov_deg)} deg -> RenderMan fov across the smaller "
       f"image side\n")
-    w(f"Projection \"perspective\" \"fov\" [{format_float(fov)}]\n")
-    w(f"Clipping 0.01 {format_float(far)}\n")
-    w(f"# camera at ({', '.join(format_float(v) for v in position)}) m, heading "
+    w(f"  Projection \"perspective\" \"fov\" [{format_float(fov)}]\n")
+    w(f"  Clipping {format_float(near)} {format_float(far)}\n")
+    w(f"  # camera at ({', '.join(format_float(v) for v in position)}) m, heading "
       f"{format_float(cam.heading_deg)} deg, pitch {format_float(cam.pitch_deg)} deg;\n")
-    w("# world-to-camera = diag(1, 1, -1) * inverse(Blender camera matrix), row-vector form\n")
-    w(f"Transform {_array(transform.ravel())}\n")
-    w("WorldBegin\n")
-    w(f"  # ambient: {amb_note}\n")
-    w(f"  LightSource \"ambientlight\" 1 \"intensity\" [{format_float(amb_strength)}] "
+    w("  # world-to-camera = diag(1, 1, -1) * inverse(Blender camera matrix), row-vector form\n")
+    w(f"  Transform {_array(transform.ravel())}\n")
+    w("  WorldBegin\n")
+    w(f"    # ambient: {amb_note}\n")
+    w(f"    LightSource \"ambientlight\" 1 \"intensity\" [{format_float(amb_strength)}] "
       f"\"lightcolor\" {_array(amb_rgb)}\n")
-    w(f"  # sun: azimuth {format_float(scene.sun.azimuth_deg)} deg, elevation "
+    w(f"    # sun: azimuth {format_float(scene.sun.azimuth_deg)} deg, elevation "
       f"{format_float(scene.sun.elevation_deg)} deg; intensity = strength "
       f"{format_float(scene.sun.strength)} / pi\n")
-    w(f"  LightSource \"distantlight\" 2 \"intensity\" [{format_float(scene.sun.strength / math.pi)}] "
-      f"\"lightcolor\" {_array(sun_rgb)} \"from\" {_array(sun_dir)} \"to\" [0 0 0]\n")
+    light = "shadowdistant" if shadows else "distantlight"
+    w(f"    LightSource \"{light}\" 2 \"intensity\" [{format_float(scene.sun.strength / math.pi)}] "
+      f"\"lightcolor\" {_array(sun_rgb)} \"from\" {_array(sun_dir)} \"to\" [0 0 0]")
+    if shadows:
+        w(f" \"string shadowname\" [{rib_string(SHADOW_MAP)}] \"float samples\" [16]")
+    w("\n")
     for line in (atmosphere_request(effects) if effects is not None else []):
-        w(line + "\n")
-    w("  AttributeBegin\n")
-    w(f"    Surface {rib_string(shader)}\n")
+        w("  " + line + "\n")
+    w("    AttributeBegin\n")
+    w("      Attribute \"identifier\" \"string name\" [\"terrain\"]\n")
+    w(f"      Surface {rib_string(shader)}\n")
     for p in parameters:
-        w(f"      {_shader_parameter(p)}\n")
-    w("    Basis \"b-spline\" 1 \"b-spline\" 1\n")
-    note = f"; {comment_text(decimation_note)}" if decimation_note else ""
-    w(f"    # {cols}x{rows} samples, decimate {decimate} -> {nu - 2}x{nv - 2} control points "
+        w(f"        {_shader_parameter(p)}\n")
+    w("      Basis \"b-spline\" 1 \"b-spline\" 1\n")
+    w(f"      # {cols}x{rows} samples, decimate {decimate} -> {nu - 2}x{nv - 2} control points "
       f"+ a ring of phantom points{note}\n")
-    w("    # rows south -> north; in each row x west -> east: x y z\n")
-    w(f"    PatchMesh \"bicubic\" {nu} \"nonperiodic\" {nv} \"nonperiodic\" \"P\" [\n")
-    xs_txt = format_float_array(_with_phantoms(xs).astype(np.float32))
-    for y, z_row in _patch_rows(heightmap, decimate):
-        ys_txt = format_float(y)
-        zs_txt = format_float_array(z_row)
-        w(" ".join([f"{a} {ys_txt} {b}" for a, b in zip(xs_txt, zs_txt)]))
-        w("\n")
-    w("    ]\n")
-    w("  AttributeEnd\n")
-    for line in (water_polygon(effects) if effects is not None else []):
-        w(line + "\n")
-    w("WorldEnd\n")
+    w(f"      # tiles of up to {TILE_PATCHES}x{TILE_PATCHES} patches sharing their border control "
+      "points; rows south -> north, in each row x west -> east: x y z;\n")
+    w("      # patches the camera cannot see are left out\n")
+    tan_x = math.tan(math.radians(cam.fov_deg) / 2.0) * (1.0 + CULL_MARGIN) + 2.0 / im.width
+    tan_y = math.tan(math.radians(cam.fov_deg) / 2.0) * im.height / im.width * (1.0 + CULL_MARGIN) \
+        + 2.0 / im.height
+    view = ViewCull(transform, tan_x, tan_y, near)
+    stats = write_terrain_tiles(w, heightmap, decimate, cull=view, indent="      ")
+    w("    AttributeEnd\n")
+    for line in (water_polygon(effects, view) if effects is not None else []):
+        w("  " + line + "\n")
+    w("  WorldEnd\n")
+    w("FrameEnd\n")
+    return stats

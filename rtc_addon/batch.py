@@ -437,16 +437,19 @@ def cmd_render(args) -> int:
 
 
 def cmd_export_rsl(args) -> int:
-    """``export-rsl SCENE --out DIR``: the RSL/RIB export (refuses a non-empty DIR)."""
-    from ..rsl_export.export import export_scene
+    """``export-rsl SCENE --out DIR [--render]``: the RSL/RIB export (refuses a non-empty DIR);
+    with ``--render`` every shader is compiled with aqsl and the RIB rendered with aqsis."""
     from ..terrain_model.scene_io import load_scene
+    from .renderman import compile_hint, export_renderman
 
-    files = export_scene(load_scene(args.scene), args.out, overwrite=args.overwrite,
-                         decimate=args.decimate)
-    for path in files:
-        print(f"{PROG}: wrote {path}", flush=True)
-    print(f"{PROG}: compile and render: cd {files[0].parent} && aqsl -I. terrain_shader.sl "
-          "&& aqsis terrain.rib", flush=True)
+    def say(text):
+        print(f"{PROG}: {text}", flush=True)
+
+    result = export_renderman(load_scene(args.scene), args.out, overwrite=args.overwrite,
+                              decimate=args.decimate, render=bool(getattr(args, "render", False)),
+                              progress=say)
+    if result.image is None:
+        say(f"compile and render: {compile_hint(result.files)}")
     return 0
 
 

@@ -1507,14 +1507,19 @@ _RIB_SIGNATURES = {
     "LightSource": "si", "Surface": "s", "Basis": "xixi", "PatchMesh": "sisis",
     "ShadingRate": "f", "Sides": "i", "Color": "a", "Opacity": "a",
     "Atmosphere": "s", "Polygon": "",
+    "PixelFilter": "sff", "Hider": "s", "Quantize": "sffff", "ScreenWindow": "ffff",
+    "MakeShadow": "ss", "MakeTexture": "sssssff", "Imager": "s", "Declare": "ss", "Patch": "s",
+    "PointsPolygons": "aa",
 }
 _RIB_PARAMS = {"Option", "Attribute", "Display", "Projection", "LightSource", "Surface", "PatchMesh",
-               "Atmosphere", "Polygon"}
+               "Atmosphere", "Polygon", "Hider", "MakeShadow", "MakeTexture", "Imager", "Patch",
+               "PointsPolygons"}
 _RIB_OUTSIDE_WORLD = {"Format", "PixelSamples", "Exposure", "Display", "Projection", "Clipping",
-                      "FrameBegin", "FrameEnd"}
-_RIB_INSIDE_WORLD = {"LightSource", "Surface", "Basis", "PatchMesh", "Attribute", "ShadingRate",
+                      "FrameBegin", "FrameEnd", "PixelFilter", "Hider", "Quantize", "ScreenWindow",
+                      "MakeShadow", "MakeTexture", "Imager"}
+_RIB_INSIDE_WORLD = {"LightSource", "Surface", "Basis", "PatchMesh", "Attribute",
                      "Sides", "Color", "Opacity", "AttributeBegin", "AttributeEnd", "Atmosphere",
-                     "Polygon"}
+                     "Polygon", "Patch", "PointsPolygons"}
 _RIB_BLOCKS = {"WorldBegin": "WorldEnd", "AttributeBegin": "AttributeEnd",
                "TransformBegin": "TransformEnd", "FrameBegin": "FrameEnd"}
 _RIB_TYPE_SIZE = {"float": 1, "integer": 1, "int": 1, "string": 1, "color": 3, "point": 3,
@@ -1522,7 +1527,7 @@ _RIB_TYPE_SIZE = {"float": 1, "integer": 1, "int": 1, "string": 1, "color": 3, "
 #: Predeclared parameter names (RI spec) and their types.
 _RIB_PREDECLARED = {"P": "point", "fov": "float", "intensity": "float", "lightcolor": "color",
                     "from": "point", "to": "point", "shader": "string", "Cs": "color",
-                    "Os": "color", "N": "normal"}
+                    "Os": "color", "N": "normal", "depthfilter": "string", "quantize": "float"}
 
 
 @dataclass
@@ -1537,6 +1542,31 @@ class RIBDocument:
         if len(found) != 1:
             raise AssertionError(f"expected one {name}, found {len(found)}")
         return found[0]
+
+    def picture(self) -> "RIBDocument":
+        """The requests of the last frame (the picture; a shadow-map frame may come first), or
+        the whole document when it has no frames."""
+        starts = [k for k, r in enumerate(self.requests) if r.name == "FrameBegin"]
+        return RIBDocument(self.requests[starts[-1]:]) if starts else self
+
+    def control_grid(self) -> np.ndarray:
+        """The terrain's control points (rows, cols, 3) reassembled from the picture's
+        ``PatchMesh`` tiles (which share their 3 border rows/columns); a grid cell no tile
+        covers is NaN. Single ``Patch`` requests are not included."""
+        tiles = []
+        for r in self.picture().find("PatchMesh"):
+            _, nu, _, nv, _ = r.args
+            tiles.append(np.asarray(r.param("P"), dtype=np.float64).reshape(int(nv), int(nu), 3))
+        if not tiles:
+            raise AssertionError("no PatchMesh")
+        xs = np.unique(np.concatenate([t[0, :, 0] for t in tiles]))
+        ys = np.unique(np.concatenate([t[:, 0, 1] for t in tiles]))
+        grid = np.full((len(ys), len(xs), 3), np.nan)
+        for t in tiles:
+            j0 = int(np.searchsorted(xs, t[0, 0, 0]))
+            i0 = int(np.searchsorted(ys, t[0, 0, 1]))
+            grid[i0:i0 + t.shape[0], j0:j0 + t.shape[1]] = t
+        return grid
 
 
 def _param_type(key: str, line: int):
@@ -1606,6 +1636,17 @@ def parse_rib(text: str) -> RIBDocument:
                     if count != nu * nv * 3:
                         raise RIBError(f"PatchMesh {nu}x{nv} needs {nu * nv * 3} floats for P, "
                                        f"found {count}", pline)
+                elif name == "Patch" and pname == "P":
+                    want = {"bilinear": 12, "bicubic": 48}.get(args[0])
+                    if want is None or count != want:
+                        raise RIBError(f"Patch {args[0]!r} needs {want} floats for P, found {count}",
+                                       pline)
+                elif name == "PointsPolygons" and pname == "P":
+                    nverts = np.atleast_1d(args[0]).astype(int)
+                    idx = np.atleast_1d(args[1]).astype(int)
+                    if count % 3 or len(idx) != nverts.sum() or (len(idx) and idx.max() >= count // 3):
+                        raise RIBError(f"PointsPolygons: {len(idx)} indices for {nverts.sum()} "
+                                       f"vertices and {count // 3} points", pline)
                 elif name == "Polygon" and pname == "P":
                     if count % 3 or count < 9:
                         raise RIBError(f"Polygon needs at least 3 points (a multiple of 3 floats) "
@@ -1663,8 +1704,9 @@ def _check_rib_structure(requests):
                 raise RIBError("Transform needs 16 numbers", r.line)
     if stack:
         raise RIBError(f"{stack[-1][0]} is never closed", stack[-1][1])
-    if worlds != 1:
-        raise RIBError(f"expected one world block, found {worlds}", requests[-1].line if requests else 0)
+    if worlds not in (1, 2):
+        raise RIBError(f"expected one world block (two with a shadow-map frame), found {worlds}",
+                       requests[-1].line if requests else 0)
 
 
 def parse_rib_file(path) -> RIBDocument:

@@ -19,7 +19,8 @@ def test_export_rsl_writes_the_thesis_modules_and_refuses_a_full_folder(tmp_path
     names = sorted(p.name for p in out.iterdir())
     assert names == sorted(["turbulence.h", "colour.h", "bump_mapping.h", "resolve_function.h",
                             "setting.h", "terrain_shader.sl", "terrain.rib",
-                            "rtc_haze.sl"])                    # Ruapehu has haze (effects)
+                            "rtc_haze.sl",                     # Ruapehu has haze (effects)
+                            "rtc_sky.sl", "rtc_sky.tif"])      # the sky imager, Cycles' sky baked
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     again = run("export-rsl", str(ROOT / "scenes" / "ruapehu.toml"), "--out", str(out))
     assert again.returncode != 0

@@ -227,13 +227,13 @@ def test_haze_radiance_is_the_single_scattering_limit():
 
 def _export(tmp_path, scene, name="out"):
     files = export_scene(scene, tmp_path / name, heightmap=ramp_map())
-    return files, rp.parse_rib_file(tmp_path / name / "terrain.rib")
+    return files, rp.parse_rib_file(tmp_path / name / "terrain.rib").picture()
 
 
 def test_export_without_effects_has_no_effect_files_or_requests(tmp_path):
     files, doc = _export(tmp_path, scene_with())
     assert [f.name for f in files] == list(EXPORT_FILES)
-    assert not doc.find("Atmosphere") and not doc.find("Polygon")
+    assert not doc.find("Atmosphere") and not doc.find("Polygon") and not doc.find("PointsPolygons")
     assert [r.args[0] for r in doc.find("Surface")] == ["terrain_shader"]
 
 
@@ -275,11 +275,13 @@ def test_water_is_a_polygon_at_the_level_with_its_own_surface(tmp_path):
     assert checked.shader.kind == "surface" and checked.shader.name == "rtc_water"
     assert {"water", "sky", "roughness", "wave_size", "wave_frequency"} <= set(checked.parameters)
     hm = ramp_map()
-    poly = doc.one("Polygon")
+    poly = doc.one("PointsPolygons")        # the grid of quads the camera can see
     p = np.asarray(poly.param("P")).reshape(-1, 3)
     ex, ey = hm.extent_m
     np.testing.assert_allclose(p[:, 2], 0.25 * hm.range_m)
-    np.testing.assert_allclose(np.abs(p[:, :2]), np.tile([ex / 2, ey / 2], (4, 1)))
+    assert np.all(np.abs(p[:, 0]) <= ex / 2 + 1e-3) and np.all(np.abs(p[:, 1]) <= ey / 2 + 1e-3)
+    assert np.abs(p[:, 0]).max() == pytest.approx(ex / 2)      # it reaches the map's edge
+    assert set(np.atleast_1d(poly.args[0]).astype(int)) == {4}
     assert [r.args[0] for r in doc.find("Surface")] == ["terrain_shader", "rtc_water"]
     assert not doc.find("Atmosphere")
 

@@ -27,7 +27,7 @@ import rsl_parser as rp
 from hard_cases import CASES
 
 from rtc_terrain.rsl_export import EXPORT_FILES, export_scene
-from rtc_terrain.rsl_export.modules import layer_symbols
+from rtc_terrain.rsl_export.modules import AOV_LINEAR, AOV_MASK_PREFIX, layer_symbols
 from rtc_terrain.terrain_model import reference
 from rtc_terrain.terrain_model.noise import noise3
 from rtc_terrain.terrain_model.terrain import plan_for
@@ -38,6 +38,8 @@ ACCEPTED = [c for c in CASES if c.error is None]
 NON_FINITE = re.compile(r"(?<![A-Za-z0-9_])[-+]?(nan|inf|infinity)(?![A-Za-z0-9_])", re.IGNORECASE)
 #: Mask functions vs the reference (both float32, same operations).
 MASK_TOL = 1e-6
+#: The shader's output parameters (AOVs), which the RIB does not pass.
+AOV_PREFIXES = (AOV_MASK_PREFIX, AOV_LINEAR)
 
 
 def _numbers(text: str) -> list[str]:
@@ -94,18 +96,29 @@ def test_hard_case_exports_clean_rsl_and_rib(case, exports):
     assert "terrain_shader" == checked.shader.name
 
     doc = rp.parse_rib_file(out / "terrain.rib")
-    mesh = doc.one("PatchMesh")
-    assert mesh.args == ["bicubic", hm.cols + 2, "nonperiodic", hm.rows + 2, "nonperiodic"]
-    p = np.asarray(mesh.param("P"), dtype=np.float64)
-    assert p.size == (hm.cols + 2) * (hm.rows + 2) * 3
-    assert np.all(np.isfinite(p)) and np.all(np.isfinite(p.astype(F32)))
+    pic = doc.picture()
+    # the picture's terrain: tiles of one (cols + 2) x (rows + 2) control grid, less what the
+    # camera cannot see (cut by whole patches), or single patches near the eye plane
+    if pic.find("PatchMesh"):
+        grid = pic.control_grid()
+        assert grid.shape[0] <= hm.rows + 2 and grid.shape[1] <= hm.cols + 2
+        seen = ~np.isnan(grid[..., 0])
+        assert np.all(np.isfinite(grid[seen].astype(F32)))
+    for r in pic.find("Patch"):
+        assert np.asarray(r.param("P")).size == 16 * 3
+    for mesh in doc.find("PatchMesh"):
+        _, nu, _, nv, _ = mesh.args
+        p = np.asarray(mesh.param("P"), dtype=np.float64)
+        assert p.size == nu * nv * 3
+        assert np.all(np.isfinite(p)) and np.all(np.isfinite(p.astype(F32)))
     for r in doc.requests:
         for v in list(r.args) + list(r.params.values()):
             if isinstance(v, (float, np.ndarray)):
                 assert np.all(np.isfinite(np.asarray(v, np.float64).astype(F32))), r.name
     # the shader's parameters (Surface call) match its declarations
-    surface = doc.one("Surface")
-    assert len(surface.params) == len(checked.parameters)
+    surface = pic.one("Surface")
+    inputs = [n for n in checked.parameters if not n.startswith(AOV_PREFIXES)]
+    assert len(surface.params) == len(inputs)
 
 
 @pytest.mark.parametrize("case", ACCEPTED, ids=lambda c: c.name)

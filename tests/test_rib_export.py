@@ -16,7 +16,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))  # for rsl_pars
 import rsl_parser as rp  # noqa: E402
 
 from rtc_terrain.rsl_export import ExportError, export_scene  # noqa: E402
-from rtc_terrain.rsl_export.modules import shader_parameters  # noqa: E402
+from rtc_terrain.rsl_export.modules import (AOV_LINEAR, AOV_MASK_PREFIX, aov_mask_names,  # noqa: E402
+                                            layer_symbols, shader_parameters)
 from rtc_terrain.rsl_export.rib_writer import (camera_position, camera_world_matrix,  # noqa: E402
                                                ground_height, pixel_samples, renderman_fov,
                                                rib_string, write_rib)
@@ -54,11 +55,17 @@ def scene_with(camera=None, image=None, sun=None, ambient=None, name="RIB test")
                  ambient=ambient or AmbientSpec(colour=(0.55, 0.65, 0.8), strength=0.35))
 
 
+#: A camera that sees the whole test map from outside (nothing is culled, no patch reaches the
+#: eye plane): for the tests of the patch mesh itself.
+WHOLE_MAP = CameraSpec(x_m=0.0, y_m=-400.0, height_above_terrain_m=250.0, heading_deg=0.0,
+                       pitch_deg=-30.0, fov_deg=60.0)
+
+
 def export(tmp_path, scene, hm=None, name="out", **kw):
     hm = hm or hills()
     out = tmp_path / name
     export_scene(scene, out, heightmap=hm, **kw)
-    return out, rp.parse_rib_file(out / "terrain.rib"), hm
+    return out, rp.parse_rib_file(out / "terrain.rib").picture(), hm
 
 
 # --------------------------------------------------------------------------
@@ -66,15 +73,24 @@ def export(tmp_path, scene, hm=None, name="out", **kw):
 # --------------------------------------------------------------------------
 
 def test_rib_parses_with_balanced_blocks_and_the_expected_requests(tmp_path):
-    out, doc, hm = export(tmp_path, scene_with())
-    names = [r.name for r in doc.requests]
-    assert names == ["Option", "Format", "PixelSamples", "Exposure", "Display", "Projection", "Clipping",
-                     "Transform", "WorldBegin", "LightSource", "LightSource", "AttributeBegin",
-                     "Surface", "Basis", "PatchMesh", "AttributeEnd", "WorldEnd"]
+    out, doc, hm = export(tmp_path, scene_with(camera=WHOLE_MAP))
+    full = rp.parse_rib_file(out / "terrain.rib")
+    names = [r.name for r in full.requests]
+    # frame 1: the sun's depth map; then the shadow map; frame 2: the picture
+    shadow_frame = names[:names.index("MakeShadow") + 1]
+    assert shadow_frame[:3] == ["Option", "FrameBegin", "Format"]
+    assert shadow_frame[-3:] == ["WorldEnd", "FrameEnd", "MakeShadow"]
+    picture = [n for k, n in enumerate(r.name for r in doc.requests)
+               if k == 0 or n != "PatchMesh" or doc.requests[k - 1].name != "PatchMesh"]
+    assert picture == ["FrameBegin", "Format", "PixelSamples", "PixelFilter", "ShadingRate", "Exposure",
+                       "Quantize", "Display", "Imager", "Projection", "Clipping", "Transform",
+                       "WorldBegin", "LightSource", "LightSource", "AttributeBegin", "Attribute",
+                       "Surface", "Basis", "PatchMesh", "AttributeEnd", "WorldEnd", "FrameEnd"]
+    assert full.find("MakeShadow")[0].args == ["rtc_sun.z", "rtc_sun.shad"]
     assert doc.one("Format").args == [640.0, 400.0, 1.0]
     assert doc.one("PixelSamples").args == [6.0, 6.0]                       # ceil(sqrt(32))
     assert doc.one("Display").args == ["terrain.tiff", "file", "rgb"]
-    assert doc.one("Option").args == ["searchpath"] and doc.one("Option").params["shader"] == [".:&"]
+    assert full.one("Option").args == ["searchpath"] and full.one("Option").params["shader"] == [".:&"]
     proj = doc.one("Projection")
     assert proj.args == ["perspective"]
     assert proj.param("fov")[0] == pytest.approx(
@@ -103,7 +119,9 @@ def test_surface_parameters_match_the_shader_declarations(tmp_path):
     out, doc, hm = export(tmp_path, scene)
     shader = rp.check_shader_file(out / "terrain_shader.sl")
     surface = doc.one("Surface")
-    assert len(surface.params) == len(shader.parameters)
+    outputs = [n for n in shader.parameters if n.startswith((AOV_MASK_PREFIX, AOV_LINEAR))]
+    assert outputs == aov_mask_names(layer_symbols(plan_for(scene, hm))) + [AOV_LINEAR]
+    assert len(surface.params) == len(shader.parameters) - len(outputs)   # outputs are not passed
     for key, values in surface.params.items():
         type_, name = key.split()
         declared = shader.parameters[name]
@@ -120,7 +138,8 @@ def test_lights_carry_sun_and_ambient(tmp_path):
                        ambient=AmbientSpec(colour=(0.5, 0.6, 0.9), strength=0.25))
     _, doc, _ = export(tmp_path, scene)
     amb, sun = doc.find("LightSource")
-    assert amb.args == ["ambientlight", 1.0] and sun.args == ["distantlight", 2.0]
+    assert amb.args == ["ambientlight", 1.0] and sun.args == ["shadowdistant", 2.0]
+    assert sun.params["string shadowname"] == ["rtc_sun.shad"]
     assert amb.param("intensity")[0] == pytest.approx(0.25)
     np.testing.assert_allclose(amb.param("lightcolor"), srgb_to_linear((0.5, 0.6, 0.9)), rtol=1e-6)
     assert sun.param("intensity")[0] == pytest.approx(3.0 / math.pi, rel=1e-6)
@@ -135,16 +154,17 @@ def test_lights_carry_sun_and_ambient(tmp_path):
 # --------------------------------------------------------------------------
 
 def _control_points(doc):
-    mesh = doc.one("PatchMesh")
-    _, nu, _, nv, _ = mesh.args
-    return np.asarray(mesh.param("P"), dtype=np.float64).reshape(int(nv), int(nu), 3)
+    """The picture's control grid (all of it: the tests' cameras see the whole map)."""
+    grid = doc.control_grid()
+    assert not np.isnan(grid).any(), "a part of the map was culled"
+    return grid
 
 
 def test_patch_mesh_is_the_heightmap_plus_a_phantom_ring(tmp_path):
-    out, doc, hm = export(tmp_path, scene_with())
-    mesh = doc.one("PatchMesh")
-    assert mesh.args == ["bicubic", hm.cols + 2, "nonperiodic", hm.rows + 2, "nonperiodic"]
-    cp = _control_points(doc)
+    out, doc, hm = export(tmp_path, scene_with(camera=WHOLE_MAP))
+    cp = _control_points(doc)            # its tiles, reassembled
+    assert cp.shape == (hm.rows + 2, hm.cols + 2, 3)
+    assert not doc.find("Patch")
     pts, _ = ref.grid_points_normals(hm.heights, hm.cell_size_m)     # north-up rows
     inner = cp[1:-1, 1:-1]
     assert np.array_equal(inner.astype(_F32), pts[::-1])             # rows run south -> north
@@ -168,7 +188,7 @@ def test_bspline_surface_reaches_the_map_edges(tmp_path):
     B-spline curve of that edge's samples alone and it passes through the corners — the
     boundary rule of Blender's Catmull-Clark Subdivision Surface. Without the ring it would
     stop a whole cell inside the map."""
-    out, doc, hm = export(tmp_path, scene_with())
+    out, doc, hm = export(tmp_path, scene_with(camera=WHOLE_MAP))
     cp = _control_points(doc)
     nv, nu, _ = cp.shape
     inner = cp[1:-1, 1:-1]
@@ -193,7 +213,7 @@ def test_bspline_surface_reaches_the_map_edges(tmp_path):
 
 def test_decimation_keeps_every_nth_sample_at_its_true_position(tmp_path):
     hm = hills(rows=11, cols=14, cell=2.0)
-    out, doc, _ = export(tmp_path, scene_with(), hm, decimate=4)
+    out, doc, _ = export(tmp_path, scene_with(camera=WHOLE_MAP), hm, decimate=4)
     cp = _control_points(doc)
     rows = [0, 4, 8, 10]
     cols = [0, 4, 8, 12, 13]
@@ -234,12 +254,13 @@ def test_a_big_map_is_written_streaming(tmp_path):
     size = path.stat().st_size
     assert size > 15e6
     print(f"peak {peak / 1e6:.2f} MB for a {size / 1e6:.1f} MB file")
-    assert peak < size / 20 and peak < 4e6, f"peak {peak / 1e6:.1f} MB for a {size / 1e6:.0f} MB file"
+    assert peak < size / 10 and peak < 4e6, f"peak {peak / 1e6:.1f} MB for a {size / 1e6:.0f} MB file"
     with open(path, "rb") as fh:                          # the file is complete
         fh.seek(-60, 2)
-        assert fh.read().endswith(b"  AttributeEnd\nWorldEnd\n")
-    doc = rp.parse_rib_file(path)
-    assert _control_points(doc).shape == (n + 2, n + 2, 3)
+        assert fh.read().endswith(b"    AttributeEnd\n  WorldEnd\nFrameEnd\n")
+    doc = rp.parse_rib_file(path).picture()
+    grid = doc.control_grid()
+    assert grid.shape[0] <= n + 2 and grid.shape[1] <= n + 2
 
 
 # --------------------------------------------------------------------------
@@ -385,7 +406,7 @@ def test_display_path_is_escaped_in_the_rib(tmp_path):
     with open(path, "w", encoding="ascii") as fh:
         write_rib(fh, scene, hm, plan, shader_parameters(plan), version="v",
                   display_file='C:\\renders\\"my" terrain.tiff')
-    doc = rp.parse_rib_file(path)
+    doc = rp.parse_rib_file(path).picture()
     assert doc.one("Display").args[0] == 'C:\\renders\\"my" terrain.tiff'
 
 

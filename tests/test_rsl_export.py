@@ -309,6 +309,9 @@ def test_every_shader_parameter_is_read_with_its_type(tmp_path):
     plan = plan_for(scene, hm)
     reads = {name for where, name in c.reads if where == "terrain_shader"}
     for p in c.parameters.values():
+        if p.detail == "varying":           # the AOV outputs: written, not read
+            assert p.name.startswith(("out_eff_", "out_linear")), p.name
+            continue
         assert p.name in reads, f"parameter {p.name} is never read"
     syms = layer_symbols(plan)
     for lp, sym in zip(plan.layers, syms):

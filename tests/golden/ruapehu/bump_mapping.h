@@ -21,7 +21,9 @@ normal rtc_bump(point Pcur, Psh; normal Nup;
     float tb = rtc_turbulence(Psh, freq, amp, octaves, persistence, offset);
     point Pb = Pcur + size * tb * Nup;
     normal Nb = normalize(calculatenormal(Pb));
-    return Nb . Nup < 0 ? -Nb : Nb;
+    /* into a variable first: Aqsis 1.8.4 crashes on returning ?: of a varying normal */
+    normal Nr = Nb . Nup < 0 ? -Nb : Nb;
+    return Nr;
 }
 
 #endif /* RTC_BUMP_MAPPING_H */

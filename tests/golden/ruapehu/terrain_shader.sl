@@ -33,7 +33,11 @@ surface terrain_shader(
     color c1_Snow = L2_C1;
     color c2_Snow = L2_C2;
     color c3_Snow = L2_C3;
-    color c4_Snow = L2_C4
+    color c4_Snow = L2_C4;
+    output varying float out_eff_Base = 0;
+    output varying float out_eff_Rock = 0;
+    output varying float out_eff_Snow = 0;
+    output varying color out_linear = 0
 )
 {
     point Psh = transform("shader", P);
@@ -45,19 +49,23 @@ surface terrain_shader(
     color Ct_Base = rtc_colour_Base(Psh, c1_Base, c2_Base, c3_Base, c4_Base);
     normal Nf_Base = rtc_bump(P, Psh, Nup, L0_BUMP_SIZE, L0_BUMP_FREQ, L0_BUMP_AMP, L0_BUMP_OCTAVES, L0_BUMP_PERSISTENCE, L0_BUMP_OFFSET);
     color result = rtc_lit(Ct_Base, Nf_Base, Ka_Base, Kd_Base);
+    out_eff_Base = 1;
 
     /* Layer 1 "Rock" (child of "Base") */
     float M_Rock = rtc_mask_Rock(Psh, height, slope);
     color Ct_Rock = rtc_colour_Rock(Psh, c1_Rock, c2_Rock, c3_Rock, c4_Rock);
     normal Nf_Rock = rtc_bump(P, Psh, Nup, L1_BUMP_SIZE, L1_BUMP_FREQ, L1_BUMP_AMP, L1_BUMP_OCTAVES, L1_BUMP_PERSISTENCE, L1_BUMP_OFFSET);
     result = mix(result, rtc_lit(Ct_Rock, Nf_Rock, Ka_Rock, Kd_Rock), M_Rock);
+    out_eff_Rock = M_Rock;
 
     /* Layer 2 "Snow" (child of "Base") */
     float M_Snow = rtc_mask_Snow(Psh, height, slope);
     color Ct_Snow = rtc_colour_Snow(Psh, c1_Snow, c2_Snow, c3_Snow, c4_Snow);
     normal Nf_Snow = rtc_bump(P, Psh, Nup, L2_BUMP_SIZE, L2_BUMP_FREQ, L2_BUMP_AMP, L2_BUMP_OCTAVES, L2_BUMP_PERSISTENCE, L2_BUMP_OFFSET);
     result = mix(result, rtc_lit(Ct_Snow, Nf_Snow, Ka_Snow, Kd_Snow), M_Snow);
+    out_eff_Snow = M_Snow;
 
     Oi = Os;
     Ci = Oi * result;
+    out_linear = result;
 }

@@ -1,0 +1,85 @@
+"""The RenderMan path in one call, for the command line and the sidebar alike.
+
+:func:`export_renderman`: bake Cycles' world for a physical sky (so Aqsis
+shows the same sky), write the RSL modules and the RIB
+(``rsl_export.export_scene``), and — with ``render`` — compile every
+shader with the real ``aqsl`` and render with the real ``aqsis``
+(``rsl_export.aqsis``: logs scanned, image moved into place only when the
+render is clean).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import time
+
+from ..rsl_export import aqsis as _aqsis
+from ..rsl_export.export import export_scene
+from ..rsl_export.rib_writer import IMAGE_FILE, RIB_FILE
+from ..terrain_model.effects import plan_effects
+from ..terrain_model.terrain import load_terrain
+
+__all__ = ["RenderManResult", "export_renderman", "compile_hint"]
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderManResult:
+    files: tuple
+    """Every exported file, in order."""
+    image: pathlib.Path | None
+    """The rendered TIFF (with ``render``), else None."""
+    render_seconds: float | None
+    sky_baked: bool
+
+
+def compile_hint(files) -> str:
+    """The shell line that compiles every exported shader and renders (for a user without --render)."""
+    files = [pathlib.Path(f) for f in files]
+    shaders = [f.name for f in files if f.suffix == ".sl"]
+    compiles = " && ".join(f"aqsl {n} -o {n[:-3]}.slx" for n in shaders)
+    return f"cd {files[0].parent} && {compiles} && aqsis {RIB_FILE}"
+
+
+def _bake_sky(scene, fx):
+    try:
+        from ..node_groups.world_bake import bake_world_latlong
+    except ImportError:          # no bpy: the imager falls back to the sky's mean radiance
+        return None
+    return bake_world_latlong(scene, fx)
+
+
+def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int | None = None,
+                     render: bool = False, bake_sky: bool = True, progress=None) -> RenderManResult:
+    """Export ``scene`` for RenderMan into ``out_dir`` and, with ``render``, render it with Aqsis.
+
+    ``progress(text)`` gets one line per step. Raises an ``RTCError`` (ExportError,
+    AqsisError) with one clear message; Aqsis is looked for before anything is written.
+    """
+    say = progress or (lambda text: None)
+    out_dir = pathlib.Path(out_dir)
+    tools = _aqsis.require_aqsis(out_dir) if render else None
+    hm = load_terrain(scene)
+    fx = plan_effects(scene, hm)
+    sky = None
+    if bake_sky and fx.sky is not None:
+        t0 = time.monotonic()
+        sky = _bake_sky(scene, fx)
+        if sky is not None:
+            say(f"baked Cycles' sky for the RenderMan background ({time.monotonic() - t0:.1f} s)")
+    files = export_scene(scene, out_dir, overwrite=overwrite, heightmap=hm, decimate=decimate,
+                         sky_image=sky)
+    for f in files:
+        say(f"wrote {f}")
+    if not render:
+        return RenderManResult(tuple(files), None, None, sky is not None)
+    names = [f.name for f in files]
+    for n in names:
+        if n.endswith(".sl"):
+            _aqsis.compile_shader(tools, out_dir / n)
+            say(f"compiled {n} with aqsl")
+    say(f"rendering {RIB_FILE} with {tools.aqsis}")
+    result = _aqsis.render_rib(tools, out_dir, RIB_FILE, [IMAGE_FILE], progress=say)
+    image = out_dir / IMAGE_FILE
+    say(f"wrote {image} ({result.seconds:.1f} s render)")
+    return RenderManResult(tuple(files), image, result.seconds, sky is not None)
