@@ -32,7 +32,8 @@ from .effects import effect_files, render_effect_shaders
 from .modules import AOV_LINEAR, MODULE_FILES, aov_mask_names, layer_symbols, shader_parameters
 from .rib_writer import RIB_FILE, write_rib
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
-from .world import SKY_FILE, SKY_TEXTURE, SKY_TIFF, sky_imager_sl, write_sky_tiff
+from .noise_bake import NOISE_MODES, bake_resolution, bake_textures, plan_noise_bake, texture_files
+from .world import SKY_FILE, SKY_TEXTURE, SKY_TIFF, sky_imager_sl, write_sky_tiff, write_texture_tiff
 
 __all__ = ["export_scene", "add_cli_arguments", "run_cli", "EXPORT_FILES", "ExportError"]
 
@@ -41,11 +42,11 @@ __all__ = ["export_scene", "add_cli_arguments", "run_cli", "EXPORT_FILES", "Expo
 EXPORT_FILES = MODULE_FILES + (SKY_FILE, RIB_FILE)
 
 
-def export_files(fx, sky_image: bool = False) -> tuple:
+def export_files(fx, sky_image: bool = False, noise_textures: int = 0) -> tuple:
     """The files an export writes for the effects plan ``fx``, in order (``sky_image``: a
-    picture of the sky was given)."""
+    picture of the sky was given; ``noise_textures``: how many baked-noise textures)."""
     return MODULE_FILES + (SKY_FILE,) + effect_files(fx) + ((SKY_TIFF,) if sky_image else ()) \
-        + (RIB_FILE,)
+        + tuple(texture_files(n)[0] for n in range(noise_textures)) + (RIB_FILE,)
 
 #: Up to this many samples the RIB notes the decimation's RMS height error
 #: (``terrain.decimate`` re-interpolates the whole map in float64 to measure it).
@@ -93,9 +94,12 @@ def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:
 
 
 def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx,
-               sky_image=None, aovs=False) -> None:
+               sky_image=None, aovs=False, bake=None) -> None:
     symbols = layer_symbols(plan)
-    write_shader_modules(folder, plan, scene_name=scene.name, version=version)
+    write_shader_modules(folder, plan, scene_name=scene.name, version=version, bake=bake)
+    if bake is not None:
+        for n, pixels in bake_textures(bake, heightmap):
+            write_texture_tiff(folder / texture_files(n)[0], pixels)
     with open(folder / SKY_FILE, "w", encoding="ascii", newline="\n") as fh:
         fh.write(sky_imager_sl(scene.name, version))
     for name, text in render_effect_shaders(scene, fx, scene_name=scene.name,
@@ -113,12 +117,13 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
         write_rib(fh, scene, heightmap, plan, shader_parameters(plan, symbols), version=version,
                   decimate=factor, decimation_note=note, effects=fx,
                   skymap=SKY_TEXTURE if sky_image is not None else "",
-                  aovs=aov_names(plan) if aovs else ())
+                  aovs=aov_names(plan) if aovs else (),
+                  textures=[texture_files(n) for n in range(bake.textures if bake else 0)])
 
 
 def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
                  decimate: int | None = None, sky_image=None,
-                 aovs: bool = False) -> list[pathlib.Path]:
+                 aovs: bool = False, noise: str = "baked") -> list[pathlib.Path]:
     """Write the scene's RSL modules and ``terrain.rib`` into ``out_dir``.
 
     Parameters
@@ -144,6 +149,11 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         written as ``rtc_sky.tif``, turned into a texture by the RIB and shown
         behind the terrain by the ``rtc_sky`` imager. Without it the imager
         shows the colour sky, or the physical sky's mean radiance.
+    noise : "baked" or "procedural"
+        ``baked`` (default): each turbulence's coarse octaves are textures of Cycles'
+        own noise on the terrain (``noise_bake``), so Aqsis shows Cycles' pattern;
+        ``procedural``: Aqsis's ``noise()`` only, as the thesis (same statistics,
+        another pattern).
     aovs : bool
         Also write each layer's effective mask and the linear colour as float TIFFs
         next to the image when rendered (:func:`aov_names` + ``.exr``, float).
@@ -165,15 +175,20 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     if not all(np.isfinite(hm.heights[r:r + 256]).all() for r in range(0, hm.rows, 256)):
         raise ExportError(out_dir, "the heightmap holds non-finite heights",
                           "fill or reject no-data samples when loading it")
+    if noise not in NOISE_MODES:
+        raise ExportError(out_dir, f"noise {noise!r} is not one of {', '.join(NOISE_MODES)}",
+                          "use --noise baked or --noise procedural")
     plan = plan_for(scene, hm)
     fx = plan_effects(scene, hm)
+    bake = (plan_noise_bake(plan, hm, bake_resolution(scene.image.width, scene.image.height))
+            if noise == "baked" else None)
     if sky_image is not None:
         sky_image = np.asarray(sky_image, dtype=np.float32)
         if sky_image.ndim != 3 or sky_image.shape[2] < 3 or min(sky_image.shape[:2]) < 2 \
                 or not np.isfinite(sky_image[..., :3]).all():
             raise ExportError(out_dir, f"the sky picture of shape {sky_image.shape} is not a finite "
                               "(rows, columns, 3) RGB image")
-    names = export_files(fx, sky_image is not None)
+    names = export_files(fx, sky_image is not None, bake.textures if bake else 0)
     version = rtc_version()
 
     parent = out_dir.parent
@@ -185,7 +200,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         raise ExportError(out_dir, f"cannot create a temporary folder: {exc.strerror or exc}") from None
     try:
         try:
-            _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs)
+            _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs, bake)
         except ValueError as exc:
             raise ExportError(out_dir, str(exc)) from None
         except OSError as exc:
@@ -224,6 +239,10 @@ def add_cli_arguments(parser) -> None:
                         help="write into a non-empty folder, replacing the exported files")
     parser.add_argument("--decimate", type=int, default=None, metavar="N",
                         help="keep every N-th heightmap sample in the RIB's patch mesh")
+    parser.add_argument("--noise", choices=NOISE_MODES, default="baked",
+                        help="baked (default): the coarse noise octaves as textures of Cycles' "
+                             "noise, so Aqsis shows the Blender picture; procedural: Aqsis's "
+                             "noise() only, as the thesis")
     parser.add_argument("--render", action="store_true",
                         help="then compile every shader with aqsl and render terrain.tiff with "
                              "aqsis (Aqsis 1.8: PATH, or RTC_AQSIS=prefix)")
@@ -238,13 +257,13 @@ def run_cli(args, stdout=None, stderr=None) -> int:
     try:
         scene = load_scene(args.scene)
         files = export_scene(scene, args.out, overwrite=bool(getattr(args, "overwrite", False)),
-                             decimate=getattr(args, "decimate", None))
+                             decimate=getattr(args, "decimate", None),
+                             noise=getattr(args, "noise", "baked"))
     except RTCError as exc:
         print(f"error: {exc}", file=stderr)
         return 1
     for path in files:
         print(path, file=stdout)
-    extra = "".join(f"aqsl {f.name} && " for f in files if f.name.startswith("rtc_"))
-    print(f"compile and render:  cd {files[0].parent} && {extra}aqsl -I. terrain_shader.sl && "
-          "aqsis terrain.rib", file=stdout)
+    compiles = " && ".join(f"aqsl {f.name} -o {f.stem}.slx" for f in files if f.suffix == ".sl")
+    print(f"compile and render:  cd {files[0].parent} && {compiles} && aqsis {RIB_FILE}", file=stdout)
     return 0

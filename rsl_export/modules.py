@@ -175,9 +175,48 @@ def _turbulence_defines(prefix: str, tp: TurbulencePlan, what: str) -> list[str]
     ]
 
 
-def _turbulence_call(point: str, prefix: str, offset_macro: str) -> str:
+def _turbulence_call(point: str, prefix: str, offset_macro: str, baked: str | None = None) -> str:
+    """The RSL call of one turbulence; ``baked``: the macro prefix of its baked part
+    (``noise_bake``), whose texture holds its coarse octaves."""
+    if baked is not None:
+        return (f"rtc_turbulence_baked({point}, {baked}_MAP, {baked}_CHANNEL, {baked}_SCALE, "
+                f"{baked}_REST_FREQ, {baked}_REST_AMP, {baked}_REST_OCTAVES, "
+                f"{prefix}_PERSISTENCE, {offset_macro})")
     return (f"rtc_turbulence({point}, {prefix}_FREQ, {prefix}_AMP, {prefix}_OCTAVES, "
             f"{prefix}_PERSISTENCE, {offset_macro})")
+
+
+_SLOT_KIND = {0: "COLOUR1", 1: "COLOUR2", 2: "COLOUR3", 3: "BUMP", 4: "CROSS"}
+
+
+def _baked_prefix(feat, lp, slot) -> str | None:
+    """``L<i>_<KIND>`` when the turbulence (layer, slot) is baked, else None."""
+    if feat.bake is None or feat.bake.get(lp.index, slot) is None:
+        return None
+    return f"L{lp.index}_{_SLOT_KIND[slot]}"
+
+
+def _baked_defines(bake, lp, symbols) -> list:
+    from .noise_bake import texture_files
+
+    out = []
+    for slot in range(5):
+        e = bake.get(lp.index, slot) if bake is not None else None
+        if e is None:
+            continue
+        key = f"L{lp.index}_{_SLOT_KIND[slot]}"
+        tp = e.tp
+        rest = tp.octaves - e.split
+        f = tp.frequencies[e.split] if rest else _F32(0)
+        a = tp.amplitudes[e.split] if rest else _F32(0)
+        out += [f"/* octaves 0..{e.split - 1} baked, {rest} procedural */",
+                f"#define {key}_MAP \"{texture_files(e.texture)[1]}\"",
+                f"#define {key}_CHANNEL {format_int(e.channel)}",
+                f"#define {key}_SCALE {_scalar_define(np.float32(e.scale))}",
+                f"#define {key}_REST_FREQ {_scalar_define(f)}",
+                f"#define {key}_REST_AMP {_scalar_define(a)}",
+                f"#define {key}_REST_OCTAVES {format_int(rest)}"]
+    return out
 
 
 def _shared_colour_turbulence(lp: LayerPlan) -> TurbulencePlan | None:
@@ -222,7 +261,8 @@ def _guard(filename: str) -> str:
 class _Features:
     """Which parts of the model the scene uses."""
 
-    def __init__(self, plan: ScenePlan):
+    def __init__(self, plan: ScenePlan, bake=None):
+        self.bake = bake
         self.bump = any(lp.bump is not None for lp in plan.layers)
         self.plain_normal = any(lp.bump is None for lp in plan.layers)
         self.height = any(t.quantity == "height" for lp in plan.layers for t in lp.mask_terms)
@@ -233,7 +273,7 @@ class _Features:
         self.masks = any(lp.mask_terms for lp in plan.layers)
 
 
-def _setting_h(plan, symbols, head) -> str:
+def _setting_h(plan, symbols, head, bake=None) -> str:
     g = _guard("setting.h")
     out = head + [
         f"#ifndef {g}",
@@ -281,6 +321,15 @@ def _setting_h(plan, symbols, head) -> str:
         if lp.crossover is not None:
             out += _turbulence_defines(f"{m}_CROSS", lp.crossover, f"layer {lp.name!r} crossover noise")
             out.append(f"#define {m}_CROSS_OFFSET {_triple('vector', lp.crossover.offset)}")
+        out += _baked_defines(bake, lp, symbols)
+    if bake is not None:
+        out += ["", "/* Baked noise (noise_bake): the coarse octaves are textures over the map,",
+                " * x from RTC_MAP_X0 over RTC_MAP_WIDTH metres, y from RTC_MAP_Y1 (north edge)",
+                " * southwards over RTC_MAP_HEIGHT metres. */",
+                f"#define RTC_MAP_X0 {_scalar_define(np.float32(bake.x0))}",
+                f"#define RTC_MAP_Y1 {_scalar_define(np.float32(bake.y0 + bake.extent_y))}",
+                f"#define RTC_MAP_WIDTH {_scalar_define(np.float32(bake.extent_x))}",
+                f"#define RTC_MAP_HEIGHT {_scalar_define(np.float32(bake.extent_y))}"]
     out += ["", f"#endif /* {g} */", ""]
     return "\n".join(out)
 
@@ -314,6 +363,23 @@ def _turbulence_h(feat, head) -> str:
             "    return total;",
             "}",
         ]
+        if feat.bake is not None:
+            out += [
+                "",
+                "/* The same T with its coarse octaves read from a texture of Cycles' noise on the",
+                " * terrain (noise_bake: value = T_low / scale, channel of map), the rest",
+                " * (from freq, amp) procedural. */",
+                '#include "setting.h"',
+                "float rtc_turbulence_baked(point Pt; string map; float channel, scale, freq, amp,",
+                "                           octaves, persistence; vector offset)",
+                "{",
+                "    float ss = (xcomp(Pt) - RTC_MAP_X0) / RTC_MAP_WIDTH;",
+                "    float tt = (RTC_MAP_Y1 - ycomp(Pt)) / RTC_MAP_HEIGHT;",
+                "    float low = scale * float texture(map[channel], ss, tt);",
+                "    float high = rtc_turbulence(Pt, freq, amp, octaves, persistence, offset);",
+                "    return low + high;",
+                "}",
+            ]
     out += ["", f"#endif /* {g} */", ""]
     return "\n".join(out)
 
@@ -345,10 +411,10 @@ def _colour_h(plan, symbols, feat, head) -> str:
                 f"color rtc_colour_{sym.ident}(point Psh; " + "; ".join(params) + ")",
                 "{"]
         if t1 is not None:
-            out.append(f"    float t1 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET1')};")
+            out.append(f"    float t1 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET1', _baked_prefix(feat, lp, 0))};")
         if t2 is not None:
-            out.append(f"    float t2 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET2')};")
-        out.append(f"    float t3 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET3')};")
+            out.append(f"    float t2 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET2', _baked_prefix(feat, lp, 1))};")
+        out.append(f"    float t3 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET3', _baked_prefix(feat, lp, 2))};")
         c12 = "mix(c1, c2, smoothstep(0, 1, t1))" if t1 is not None else "c1"
         c34 = "mix(c3, c4, smoothstep(0, 1, t2))" if t2 is not None else "c3"
         out += [f"    color c12 = {c12};",
@@ -381,6 +447,20 @@ def _bump_h(feat, head) -> str:
                 "    normal Nr = Nb . Nup < 0 ? -Nb : Nb;",
                 "    return Nr;",
                 "}"]
+        if feat.bake is not None and any(k[1] == 3 for k in feat.bake.entries):
+            out += ["",
+                    "/* The same with the turbulence's coarse octaves baked (rtc_turbulence_baked). */",
+                    "normal rtc_bump_baked(point Pcur, Psh; normal Nup; float size; string map;",
+                    "                      float channel, scale, freq, amp, octaves, persistence;",
+                    "                      vector offset)",
+                    "{",
+                    "    float tb = rtc_turbulence_baked(Psh, map, channel, scale, freq, amp, octaves,",
+                    "                                    persistence, offset);",
+                    "    point Pb = Pcur + size * tb * Nup;",
+                    "    normal Nb = normalize(calculatenormal(Pb));",
+                    "    normal Nr = Nb . Nup < 0 ? -Nb : Nb;",
+                    "    return Nr;",
+                    "}"]
     out += ["", f"#endif /* {g} */", ""]
     return "\n".join(out)
 
@@ -437,7 +517,7 @@ def _resolve_h(plan, symbols, feat, head) -> str:
                     "{"]
             rn = ""
             if lp.crossover is not None:
-                out.append(f"    float rn = {_turbulence_call('Psh', m + '_CROSS', m + '_CROSS_OFFSET')};")
+                out.append(f"    float rn = {_turbulence_call('Psh', m + '_CROSS', m + '_CROSS_OFFSET', _baked_prefix(feat, lp, 4))};")
                 rn = " + rn"
             names = []
             for term in lp.mask_terms:
@@ -505,12 +585,16 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
                 + ([f"c4_{i}"] if t2 is not None else [])
             out.append(f"    color Ct_{i} = rtc_colour_{i}(Psh, {', '.join(args)});")
             colour = f"Ct_{i}"
-        if lp.bump is not None:
+        baked_bump = _baked_prefix(feat, lp, 3) if lp.bump is not None else None
+        if baked_bump is not None:
+            b = baked_bump
+            out.append(f"    normal Nf_{i} = rtc_bump_baked(P, Psh, Nup, {m}_BUMP_SIZE, {b}_MAP, "
+                       f"{b}_CHANNEL, {b}_SCALE, {b}_REST_FREQ, {b}_REST_AMP, {b}_REST_OCTAVES, "
+                       f"{m}_BUMP_PERSISTENCE, {m}_BUMP_OFFSET);")
+        elif lp.bump is not None:
             out.append(f"    normal Nf_{i} = rtc_bump(P, Psh, Nup, {m}_BUMP_SIZE, {m}_BUMP_FREQ, "
                        f"{m}_BUMP_AMP, {m}_BUMP_OCTAVES, {m}_BUMP_PERSISTENCE, {m}_BUMP_OFFSET);")
-            normal = f"Nf_{i}"
-        else:
-            normal = "Nf"
+        normal = f"Nf_{i}" if lp.bump is not None else "Nf"
         lit = f"rtc_lit({colour}, {normal}, Ka_{i}, Kd_{i})"
         if lp.is_root:
             out.append(f"    color result = {lit};")
@@ -525,17 +609,19 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
     return "\n".join(out)
 
 
-def render_modules(plan: ScenePlan, *, scene_name: str, version: str, symbols=None) -> dict:
-    """All six module texts, ``{file name: text}``, in :data:`MODULE_FILES` order."""
+def render_modules(plan: ScenePlan, *, scene_name: str, version: str, symbols=None,
+                   bake=None) -> dict:
+    """All six module texts, ``{file name: text}``, in :data:`MODULE_FILES` order; ``bake``
+    (a ``noise_bake.NoiseBake``) reads the coarse octaves of its turbulences from textures."""
     symbols = symbols or layer_symbols(plan)
-    feat = _Features(plan)
+    feat = _Features(plan, bake)
     params = shader_parameters(plan, symbols)
 
     def head(name, role):
         return _header(name, role, scene_name, version)
 
     texts = {
-        "setting.h": _setting_h(plan, symbols, head("setting.h", "every layer's parameters")),
+        "setting.h": _setting_h(plan, symbols, head("setting.h", "every layer's parameters"), bake),
         "turbulence.h": _turbulence_h(feat, head("turbulence.h", "the turbulence T of spec 3.1")),
         "colour.h": _colour_h(plan, symbols, feat,
                               head("colour.h", "each layer's colour from its four colours, and lighting")),

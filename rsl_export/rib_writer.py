@@ -463,7 +463,7 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
               version: str, decimate: int = 1, decimation_note: str = "",
               display_file: str = IMAGE_FILE, shader: str = SHADER_NAME, effects=None,
               shadows: bool | None = None, skymap: str = "",
-              shadow_resolution: int | None = None, aovs=()) -> TileStats:
+              shadow_resolution: int | None = None, aovs=(), textures=()) -> TileStats:
     """Write the RIB scene to the text file ``fh``, streaming the patch mesh row band by band.
 
     ``heightmap`` is the terrain as Cycles sees it (z is measured from its
@@ -475,7 +475,8 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     radiance (``effects.py``). ``shadows`` (default: :func:`casts_shadows`) adds
     the sun's depth-map frame; ``skymap`` names a lat-long texture of the sky
     for the ``rtc_sky`` imager; ``aovs`` names shader outputs to write as extra float
-    OpenEXR displays ``<name>.exr`` (``modules.aov_mask_names``, ``AOV_LINEAR``). Returns what
+    OpenEXR displays ``<name>.exr`` (``modules.aov_mask_names``, ``AOV_LINEAR``); ``textures``
+    (tiff, texture) pairs of baked noise for ``MakeTexture``. Returns what
     was written of the terrain.
     """
     from .effects import ambient_for_sky, atmosphere_request, water_polygon
@@ -553,6 +554,8 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
         w("FrameEnd\n")
         w(f"MakeShadow {rib_string(SHADOW_DEPTH)} {rib_string(SHADOW_MAP)}\n")
 
+    for tif, tex in textures:
+        w(f"MakeTexture {rib_string(tif)} {rib_string(tex)} \"clamp\" \"clamp\" \"gaussian\" 1 1\n")
     if skymap:
         w("# the picture of Cycles' world (lat-long) as a texture for the rtc_sky imager\n")
         w(make_texture_request() + "\n")

@@ -56,7 +56,8 @@ def rtc_version(root=None) -> str:
     return str(version) if isinstance(version, str) and version.strip() else "dev"
 
 
-def write_shader_modules(folder, plan: ScenePlan, *, scene_name: str, version: str | None = None):
+def write_shader_modules(folder, plan: ScenePlan, *, scene_name: str, version: str | None = None,
+                         bake=None):
     """Write the six module files into ``folder`` (which must exist); return their paths.
 
     Files are written with ``\\n`` line ends, ASCII only. Existing files of the
@@ -64,7 +65,7 @@ def write_shader_modules(folder, plan: ScenePlan, *, scene_name: str, version: s
     """
     folder = pathlib.Path(os.fspath(folder))
     texts = render_modules(plan, scene_name=scene_name,
-                           version=rtc_version() if version is None else version)
+                           version=rtc_version() if version is None else version, bake=bake)
     paths = []
     for name, text in texts.items():
         path = folder / name

@@ -33,7 +33,8 @@ from .numbers import format_float
 
 __all__ = ["SKY_SHADER", "SKY_FILE", "SKY_TEXTURE", "SKY_TIFF", "SHADOW_DEPTH", "SHADOW_MAP",
            "SHADOW_RESOLUTION", "HORIZON_BAND", "sky_imager_sl", "sky_request", "SunView",
-           "sun_view", "sky_radiance", "write_sky_tiff", "make_texture_request"]
+           "sun_view", "sky_radiance", "write_sky_tiff", "write_texture_tiff",
+           "make_texture_request"]
 
 SKY_SHADER = "rtc_sky"
 SKY_FILE = "rtc_sky.sl"
@@ -218,11 +219,18 @@ def sun_view(extent_m, z_max_m: float, sun_dir, resolution: int = SHADOW_RESOLUT
 
 def write_sky_tiff(path, rgb) -> None:
     """Write (rows, cols, 3) linear RGB as a float TIFF (row 0 = zenith) for ``MakeTexture``."""
+    write_texture_tiff(path, np.asarray(rgb, dtype=np.float32)[..., :3])
+
+
+def write_texture_tiff(path, pixels) -> None:
+    """Write (rows, cols, 3) float32 or uint16 pixels as a TIFF (row 0 = the top) for
+    ``MakeTexture``."""
     import OpenImageIO as oiio  # noqa: N813
 
-    pixels = np.ascontiguousarray(np.asarray(rgb, dtype=np.float32)[..., :3])
+    pixels = np.ascontiguousarray(pixels)
     rows, cols, _ = pixels.shape
-    spec = oiio.ImageSpec(cols, rows, 3, "float")
+    spec = oiio.ImageSpec(cols, rows, 3, "uint16" if pixels.dtype == np.uint16 else "float")
+    spec.attribute("compression", "zip")
     out = oiio.ImageOutput.create(str(path))
     if out is None or not out.open(str(path), spec):
         raise OSError(f"cannot write {path}: {oiio.geterror()}")

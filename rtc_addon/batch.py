@@ -447,7 +447,7 @@ def cmd_export_rsl(args) -> int:
 
     result = export_renderman(load_scene(args.scene), args.out, overwrite=args.overwrite,
                               decimate=args.decimate, render=bool(getattr(args, "render", False)),
-                              progress=say)
+                              noise=getattr(args, "noise", "baked"), progress=say)
     if result.image is None:
         say(f"compile and render: {compile_hint(result.files)}")
     return 0

@@ -202,6 +202,12 @@ class RTC_OT_render_image(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _panel_words(message: str) -> str:
+    """An export error in the words of the sidebar: its checkbox, not the CLI flag."""
+    return (message.replace("pass overwrite=True (--overwrite)", "tick Overwrite")
+            .replace("use --noise baked or --noise procedural", "choose Baked or Procedural noise"))
+
+
 class RTC_OT_export_rsl(bpy.types.Operator):
     """Export the scene as RenderMan shading-language modules and a RIB scene (for Aqsis)"""
 
@@ -226,7 +232,7 @@ class RTC_OT_export_rsl(bpy.types.Operator):
 
     def execute(self, context):
         try:
-            from ..rsl_export import export_scene
+            from .renderman import export_renderman
         except ImportError as err:
             self.report({"ERROR"}, f"The RSL exporter is not available: {err}")
             return {"CANCELLED"}
@@ -238,11 +244,16 @@ class RTC_OT_export_rsl(bpy.types.Operator):
             return {"CANCELLED"}
         out = pathlib.Path(absolute(raw))
         try:
-            files = export_scene(model_scene(props), out, overwrite=props.export_overwrite)
+            result = export_renderman(model_scene(props), out, overwrite=props.export_overwrite,
+                                      render=props.export_render, noise=props.export_noise)
         except (RTCError, OSError) as err:
-            self.report({"ERROR"}, str(err))
+            self.report({"ERROR"}, _panel_words(str(err)))
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Exported {len(files)} files into {out}")
+        if result.image is not None:
+            self.report({"INFO"}, f"Exported {len(result.files)} files into {out} and rendered "
+                                  f"{result.image.name} with Aqsis ({result.render_seconds:.1f} s)")
+        else:
+            self.report({"INFO"}, f"Exported {len(result.files)} files into {out}")
         return {"FINISHED"}
 
 

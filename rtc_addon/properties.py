@@ -450,6 +450,16 @@ class RTC_SceneSettings(PropertyGroup):
     export_overwrite: BoolProperty(name="Overwrite",
                                    description="Allow exporting into a non-empty folder",
                                    default=False)
+    export_render: BoolProperty(name="Render with Aqsis",
+                                description="After exporting, compile every shader with aqsl and "
+                                            "render terrain.tiff with aqsis (Aqsis 1.8: on PATH, "
+                                            "or RTC_AQSIS naming its prefix)",
+                                default=False)
+    export_noise: EnumProperty(name="Noise", default="baked",
+                               items=[("baked", "Baked", "The coarse noise octaves as textures of "
+                                       "Cycles' own noise: Aqsis shows the Blender picture"),
+                                      ("procedural", "Procedural", "Aqsis's noise() only, as the "
+                                       "thesis: the same statistics, another pattern")])
     coverage_preview: BoolProperty(name="Coverage Preview", options={"HIDDEN"}, default=False,
                                    description="The selected layer's coverage is shown")
     coverage_restore: StringProperty(options={"HIDDEN"}, default="",

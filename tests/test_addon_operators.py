@@ -529,6 +529,32 @@ def test_export_rsl(props, tmp_path):
     assert bpy.ops.rtc.export_rsl() == {"FINISHED"}
 
 
+def test_export_rsl_says_tick_overwrite_in_the_panel(props, tmp_path):
+    small_generator(props, 17)
+    out = tmp_path / "full"
+    out.mkdir()
+    (out / "keep.txt").write_text("user file")
+    props.export_dir = str(out)
+    with pytest.raises(RuntimeError, match="tick Overwrite") as err:
+        bpy.ops.rtc.export_rsl()
+    assert "--overwrite" not in str(err.value)
+
+
+def test_export_and_render_with_aqsis_from_the_panel(props, tmp_path):
+    from rtc_terrain.rsl_export.aqsis import HOW_TO_GET, find_aqsis
+
+    if find_aqsis() is None:
+        pytest.skip(f"Aqsis is not installed: {HOW_TO_GET}")
+    small_generator(props, 17)
+    props.image.width, props.image.height, props.image.samples = 48, 30, 4
+    props.export_dir = str(tmp_path / "rsl")
+    props.export_render = True
+    assert bpy.ops.rtc.export_rsl() == {"FINISHED"}
+    image = tmp_path / "rsl" / "terrain.tiff"
+    assert image.is_file() and image.stat().st_size > 0
+    assert (tmp_path / "rsl" / "terrain_shader.slx").is_file()
+
+
 def test_export_relative_folder_needs_a_saved_blend(props):
     props.export_dir = "//rsl/"
     with pytest.raises(RuntimeError, match="not saved yet"):

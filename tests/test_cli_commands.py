@@ -17,10 +17,14 @@ def test_export_rsl_writes_the_thesis_modules_and_refuses_a_full_folder(tmp_path
     r = run("export-rsl", str(ROOT / "scenes" / "ruapehu.toml"), "--out", str(out))
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.iterdir())
-    assert names == sorted(["turbulence.h", "colour.h", "bump_mapping.h", "resolve_function.h",
-                            "setting.h", "terrain_shader.sl", "terrain.rib",
-                            "rtc_haze.sl",                     # Ruapehu has haze (effects)
-                            "rtc_sky.sl", "rtc_sky.tif"])      # the sky imager, Cycles' sky baked
+    noise = sorted(n for n in names if n.startswith("rtc_noise_"))   # baked noise textures
+    assert noise and noise == sorted(f"rtc_noise_{k}.tif" for k in range(len(noise)))
+    assert sorted(set(names) - set(noise)) == sorted(
+        ["turbulence.h", "colour.h", "bump_mapping.h", "resolve_function.h", "setting.h",
+         "terrain_shader.sl", "terrain.rib",
+         "rtc_haze.sl",                     # Ruapehu has haze (effects)
+         "rtc_sky.sl", "rtc_sky.tif"])      # the sky imager, Cycles' sky baked
+    assert "aqsl rtc_haze.sl -o rtc_haze.slx" in r.stdout      # the hint compiles every shader
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     again = run("export-rsl", str(ROOT / "scenes" / "ruapehu.toml"), "--out", str(out))
     assert again.returncode != 0

@@ -226,7 +226,7 @@ def test_haze_radiance_is_the_single_scattering_limit():
 # --------------------------------------------------------------------------
 
 def _export(tmp_path, scene, name="out"):
-    files = export_scene(scene, tmp_path / name, heightmap=ramp_map())
+    files = export_scene(scene, tmp_path / name, heightmap=ramp_map(), noise="procedural")
     return files, rp.parse_rib_file(tmp_path / name / "terrain.rib").picture()
 
 

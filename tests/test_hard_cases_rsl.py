@@ -1,6 +1,6 @@
 """The hard-case matrix (tests/hard_cases.py) through the RSL/RIB export.
 
-For every case that the model accepts, ``export_scene(scene, tmp, heightmap=…)``
+For every case that the model accepts, ``export_scene(scene, tmp, heightmap=…, noise="procedural")``
 must write modules and a RIB that
 
 * parse and check (``rsl_parser``: aqsl's grammar and rules; the RIB's
@@ -71,7 +71,7 @@ def exports(tmp_path_factory):
         if case.name not in cache:
             scene, heightmap, _, _ = case.make()
             out = root / re.sub(r"[^A-Za-z0-9]+", "_", case.name)
-            files = export_scene(scene, out, heightmap=heightmap)
+            files = export_scene(scene, out, heightmap=heightmap, noise="procedural")
             cache[case.name] = (scene, heightmap, out, files)
         return cache[case.name]
     return get

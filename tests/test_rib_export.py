@@ -64,7 +64,7 @@ WHOLE_MAP = CameraSpec(x_m=0.0, y_m=-400.0, height_above_terrain_m=250.0, headin
 def export(tmp_path, scene, hm=None, name="out", **kw):
     hm = hm or hills()
     out = tmp_path / name
-    export_scene(scene, out, heightmap=hm, **kw)
+    export_scene(scene, out, heightmap=hm, **{"noise": "procedural", **kw})
     return out, rp.parse_rib_file(out / "terrain.rib").picture(), hm
 
 

@@ -129,7 +129,7 @@ def tree_scene() -> Scene:
 def export(tmp_path, scene, heightmap=None, name="out", **kw):
     hm = Heightmap(pyramid(), 2.0) if heightmap is None else heightmap
     out = tmp_path / name
-    files = export_scene(scene, out, heightmap=hm, **kw)
+    files = export_scene(scene, out, heightmap=hm, **{"noise": "procedural", **kw})
     return out, files, hm
 
 
@@ -709,26 +709,26 @@ def test_non_empty_folder_is_refused_unless_overwrite(tmp_path):
     target.mkdir()
     (target / "notes.txt").write_text("mine")
     with pytest.raises(ExportError, match="not empty") as err:
-        export_scene(scene, target, heightmap=hm)
+        export_scene(scene, target, heightmap=hm, noise="procedural")
     assert str(target) in str(err.value) and isinstance(err.value, RTCError)
     assert sorted(p.name for p in target.iterdir()) == ["notes.txt"]       # nothing written
-    files = export_scene(scene, target, heightmap=hm, overwrite=True)
+    files = export_scene(scene, target, heightmap=hm, overwrite=True, noise="procedural")
     assert sorted(p.name for p in target.iterdir()) == sorted(list(EXPORT_FILES) + ["notes.txt"])
     assert (target / "notes.txt").read_text() == "mine"                     # foreign file kept
     first = [f.read_text() for f in files]
-    export_scene(scene, target, heightmap=hm, overwrite=True)                # re-export replaces
+    export_scene(scene, target, heightmap=hm, overwrite=True, noise="procedural")                # re-export replaces
     assert [f.read_text() for f in files] == first
     empty = tmp_path / "empty"
     empty.mkdir()
-    assert len(export_scene(scene, empty, heightmap=hm)) == len(EXPORT_FILES)  # an empty folder is fine
+    assert len(export_scene(scene, empty, heightmap=hm, noise="procedural")) == len(EXPORT_FILES)  # an empty folder is fine
     nested = tmp_path / "a" / "b" / "c"
-    assert export_scene(scene, nested, heightmap=hm)[0].parent == nested
+    assert export_scene(scene, nested, heightmap=hm, noise="procedural")[0].parent == nested
     a_file = tmp_path / "file.txt"
     a_file.write_text("x")
     with pytest.raises(ExportError, match="is a file"):
-        export_scene(scene, a_file, heightmap=hm)
+        export_scene(scene, a_file, heightmap=hm, noise="procedural")
     with pytest.raises(ExportError, match="decimate"):
-        export_scene(scene, tmp_path / "dec", heightmap=hm, decimate=0)
+        export_scene(scene, tmp_path / "dec", heightmap=hm, decimate=0, noise="procedural")
 
 
 def test_a_failed_export_leaves_nothing_behind(tmp_path, monkeypatch):
@@ -740,13 +740,13 @@ def test_a_failed_export_leaves_nothing_behind(tmp_path, monkeypatch):
 
     monkeypatch.setattr(export_module, "write_rib", broken)
     with pytest.raises(ExportError, match="No space left"):
-        export_scene(scene, tmp_path / "new", heightmap=hm)
+        export_scene(scene, tmp_path / "new", heightmap=hm, noise="procedural")
     assert list(tmp_path.iterdir()) == []                                    # no folder, no temp
     existing = tmp_path / "existing"
     existing.mkdir()
     (existing / "terrain.rib").write_text("old")
     with pytest.raises(ExportError):
-        export_scene(scene, existing, heightmap=hm, overwrite=True)
+        export_scene(scene, existing, heightmap=hm, overwrite=True, noise="procedural")
     assert [p.name for p in existing.iterdir()] == ["terrain.rib"]
     assert (existing / "terrain.rib").read_text() == "old"                   # untouched
 
@@ -761,8 +761,9 @@ def test_cli_entry_points(tmp_path):
     save_scene(scene, tmp_path / "scene.toml")
     parser = argparse.ArgumentParser(prog="rtc.py export-rsl")
     add_cli_arguments(parser)
-    args = parser.parse_args([str(tmp_path / "scene.toml"), "--out", str(tmp_path / "rsl")])
-    assert args.overwrite is False and args.decimate is None
+    args = parser.parse_args([str(tmp_path / "scene.toml"), "--out", str(tmp_path / "rsl"),
+                              "--noise", "procedural"])
+    assert args.overwrite is False and args.decimate is None and args.render is False
     out, err = io.StringIO(), io.StringIO()
     assert run_cli(args, out, err) == 0, err.getvalue()
     printed = out.getvalue().splitlines()
@@ -785,7 +786,7 @@ def test_shipped_presets_export_and_check(tmp_path, preset):
 
     scene = load_scene(preset)
     out = tmp_path / "out"
-    export_scene(scene, out)
+    export_scene(scene, out, noise="procedural")
     checked(out)
     rp.parse_rib_file(out / "terrain.rib")
 

@@ -1,0 +1,293 @@
+"""RenderMan against Cycles, and what accuracy costs in Aqsis (issue: the RenderMan path).
+
+    .venv/bin/python benchmarks/bench_aqsis.py                 # every preset, about 10 min
+    .venv/bin/python benchmarks/bench_aqsis.py --presets default lake --res 320x200
+
+1. **Agreement.** Every preset at the same size: ``rtc render``'s Cycles set-up (16 and
+   128 spp, no denoising, Shader AOVs of every layer's effective mask) against
+   ``export_renderman(..., render=True)`` in the real Aqsis (baked noise, Cycles' sky,
+   shadow map, AOVs). Mean |sRGB difference| over all pixels and over terrain pixels;
+   per-layer coverage IoU (mask > 0.5) between the AOVs; side-by-side PNGs.
+2. **Front.** ShadingRate × PixelSamples against a high-quality Aqsis render
+   (ShadingRate 0.25, PixelSamples 8×8): RMSE of the 8-bit sRGB image (OpenImageIO) and
+   time, beside Cycles' samples front of docs/benchmarks/report.md.
+
+Writes ``docs/benchmarks/aqsis.json``, ``docs/benchmarks/aqsis.md`` and
+``docs/renders/aqsis/<preset>.png`` (Cycles | Aqsis | 4×|difference|).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import json
+import pathlib
+import re
+import shutil
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from _common import ROOT, load_package, machine  # noqa: E402
+
+load_package()
+
+import OpenImageIO as oiio  # noqa: E402,N813
+
+import bpy  # noqa: E402
+
+from rtc_terrain.node_groups.build import build_scene  # noqa: E402
+from rtc_terrain.node_groups.material import build_terrain_material, declare_aovs  # noqa: E402
+from rtc_terrain.rsl_export import aqsis  # noqa: E402
+from rtc_terrain.rsl_export.export import aov_names  # noqa: E402
+from rtc_terrain.rsl_export.modules import AOV_MASK_PREFIX  # noqa: E402
+from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, RIB_FILE  # noqa: E402
+from rtc_terrain.rtc_addon.renderman import export_renderman  # noqa: E402
+from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
+
+DOCS = ROOT / "docs"
+PRESETS = sorted(p.stem for p in (ROOT / "scenes").glob("*.toml"))
+FRONT_PRESETS = ("default", "antarctica")
+SHADING_RATES = (4.0, 1.0, 0.25)
+PIXEL_SAMPLES = (1, 2, 4)
+REFERENCE = (0.25, 8)
+
+
+def _read(path) -> np.ndarray:
+    buf = oiio.ImageBuf(str(path))
+    px = buf.get_pixels(oiio.FLOAT)
+    if px is None or buf.has_error:
+        raise OSError(f"cannot read {path}: {buf.geterror()}")
+    return np.asarray(px, dtype=np.float64)
+
+
+def _srgb(linear: np.ndarray) -> np.ndarray:
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def _quantise(img: np.ndarray) -> np.ndarray:
+    return np.round(np.clip(img, 0, 1) * 255) / 255
+
+
+def _write_png(path, rgb: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    buf = oiio.ImageBuf(oiio.ImageSpec(rgb.shape[1], rgb.shape[0], 3, oiio.UINT8))
+    buf.set_pixels(oiio.ROI(), np.ascontiguousarray(rgb, dtype=np.float32))
+    buf.write(str(path))
+
+
+def _sized(scene, w, h, samples):
+    return dataclasses.replace(scene, image=dataclasses.replace(scene.image, width=w, height=h,
+                                                                samples=samples, denoise=False))
+
+
+def cycles_render(scene, samples: int, work: pathlib.Path):
+    """sRGB image (H, W, 3), alpha-free, and {layer index: effective mask} from Cycles AOVs."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    sc = bpy.context.scene
+    builder = functools.partial(build_terrain_material, aov_outputs=True)
+    t0 = time.perf_counter()
+    result = build_scene(scene, sc, samples=samples, material_builder=builder)
+    declare_aovs(sc.view_layers[0], result.material)
+    sc.cycles.use_denoising = False
+    fmt = sc.render.image_settings
+    if hasattr(fmt, "media_type"):                  # Blender 5.0
+        fmt.media_type = "MULTI_LAYER_IMAGE"
+    else:
+        fmt.file_format = "OPEN_EXR_MULTILAYER"
+    fmt.color_depth = "32"
+    path = work / "cycles.exr"
+    sc.render.filepath = str(path)
+    sc.render.use_file_extension = False
+    t1 = time.perf_counter()
+    bpy.ops.render.render(write_still=True, scene=sc.name)
+    seconds = time.perf_counter() - t1
+    sys.path.insert(0, str(ROOT / "tests"))
+    from cycles_probe import read_exr_passes
+
+    passes = read_exr_passes(path)
+    image = _quantise(_srgb(passes["Combined"][..., :3].astype(np.float64)))
+    masks = {lp.index: passes[f"rtc_eff_{lp.index}"][..., 0].astype(np.float64)
+             for lp in result.plan.layers if f"rtc_eff_{lp.index}" in passes}
+    return image, masks, seconds, t1 - t0, result.plan
+
+
+def aqsis_render(scene, work: pathlib.Path):
+    out = work / "rsl"
+    t0 = time.perf_counter()
+    r = export_renderman(scene, out, render=False)
+    names = [f.name for f in r.files]
+    from rtc_terrain.rsl_export.export import export_scene  # the same files, with AOVs
+    from rtc_terrain.terrain_model.terrain import load_terrain, plan_for
+
+    shutil.rmtree(out)
+    hm = load_terrain(scene)
+    sky = None
+    if r.sky_baked:
+        from rtc_terrain.node_groups.world_bake import bake_world_latlong
+        from rtc_terrain.terrain_model.effects import plan_effects
+
+        sky = bake_world_latlong(scene, plan_effects(scene, hm))
+    files = export_scene(scene, out, heightmap=hm, sky_image=sky, aovs=True)
+    export_s = time.perf_counter() - t0
+    tools = aqsis.find_aqsis()
+    aqsis.compile_shaders(tools, out, [f.name for f in files])
+    plan = plan_for(scene, hm)
+    aovs = aov_names(plan)
+    rendered = aqsis.render_rib(tools, out, RIB_FILE, [IMAGE_FILE] + [n + ".exr" for n in aovs])
+    image = _read(out / IMAGE_FILE)[..., :3]
+    masks = {}
+    for lp, name in zip(plan.layers, aovs):
+        masks[lp.index] = _read(out / f"{name}.exr")[..., 0]
+    del names
+    return image, masks, rendered.seconds, export_s, out
+
+
+def iou(a: np.ndarray, b: np.ndarray, where: np.ndarray):
+    A = (a > 0.5) & where
+    B = (b > 0.5) & where
+    union = int((A | B).sum())
+    return (int((A & B).sum()) / union) if union else None, union
+
+
+def agreement(presets, res, work_root):
+    w, h = res
+    rows = []
+    for name in presets:
+        scene = load_scene(ROOT / "scenes" / f"{name}.toml")
+        work = work_root / name
+        work.mkdir(parents=True, exist_ok=True)
+        s16 = _sized(scene, w, h, 16)
+        c16, cmask, c16_s, _, plan = cycles_render(s16, 16, work)
+        c128, _, c128_s, _, _ = cycles_render(s16, 128, work)
+        a, amask, a_s, export_s, _ = aqsis_render(s16, work)
+        terrain = amask[0] > 0.5 if 0 in amask else np.ones(a.shape[:2], bool)
+        d16 = np.abs(a - c16).mean(axis=2)
+        d128 = np.abs(a - c128).mean(axis=2)
+        ious = {}
+        for lp in plan.layers[1:]:
+            if lp.index in cmask and lp.index in amask:
+                value, union = iou(amask[lp.index], cmask[lp.index], terrain)
+                ious[lp.name] = {"iou": value, "pixels": union}
+        side = np.concatenate([c16, a, np.clip(d16[..., None].repeat(3, 2) * 4, 0, 1)], axis=1)
+        _write_png(DOCS / "renders" / "aqsis" / f"{name}.png", side)
+        row = {"preset": name, "size": f"{w}x{h}", "mean_abs_all_16spp": float(d16.mean()),
+               "mean_abs_all_128spp": float(d128.mean()),
+               "mean_abs_terrain_128spp": float(d128[terrain].mean()) if terrain.any() else None,
+               "cycles_16spp_vs_128spp": float(np.abs(c16 - c128).mean()),
+               "iou": ious, "aqsis_s": a_s, "export_s": export_s, "cycles_16spp_s": c16_s,
+               "cycles_128spp_s": c128_s}
+        rows.append(row)
+        worst = min([v["iou"] for v in ious.values() if v["iou"] is not None] or [1.0])
+        print(f"{name}: mean|d| all {row['mean_abs_all_16spp']:.4f} (vs 128 spp "
+              f"{row['mean_abs_all_128spp']:.4f}), min IoU {worst:.3f}, aqsis {a_s:.1f} s, "
+              f"cycles 16 spp {c16_s:.1f} s", flush=True)
+    return rows
+
+
+def front(presets, res, work_root):
+    w, h = res
+    tools = aqsis.find_aqsis()
+    out_rows = []
+    for name in presets:
+        scene = _sized(load_scene(ROOT / "scenes" / f"{name}.toml"), w, h, 16)
+        work = work_root / f"front-{name}"
+        r = export_renderman(scene, work, render=False)
+        for f in r.files:
+            if f.suffix == ".sl":
+                aqsis.compile_shader(tools, f)
+        rib = (work / RIB_FILE).read_text()
+        head, picture = rib.split("# Frame 2: the picture\n", 1)
+
+        def run(rate, ps):
+            text = re.sub(r"PixelSamples \d+ \d+", f"PixelSamples {ps} {ps}", picture, count=1)
+            text = re.sub(r"ShadingRate [0-9.]+", f"ShadingRate {rate}", text, count=1)
+            text = text.replace(f'Display "{IMAGE_FILE}"', f'Display "sr{rate}_ps{ps}.tiff"')
+            rib_name = f"sr{rate}_ps{ps}.rib"
+            (work / rib_name).write_text(head + text)
+            res_ = aqsis.render_rib(tools, work, rib_name, [f"sr{rate}_ps{ps}.tiff"])
+            return _read(work / f"sr{rate}_ps{ps}.tiff")[..., :3], res_.seconds
+
+        ref, ref_s = run(*REFERENCE)
+        for rate in SHADING_RATES:
+            for ps in PIXEL_SAMPLES:
+                img, sec = run(rate, ps)
+                rmse = float(np.sqrt(np.mean((img - ref) ** 2)))
+                out_rows.append({"preset": name, "shading_rate": rate, "pixel_samples": ps,
+                                 "rmse": rmse, "seconds": sec, "reference_seconds": ref_s,
+                                 "time_ratio": sec / ref_s})
+                print(f"front {name}: ShadingRate {rate} PixelSamples {ps}x{ps}: RMSE {rmse:.4f}, "
+                      f"{sec:.2f} s ({sec / ref_s:.2f}x the reference)", flush=True)
+    return out_rows
+
+
+def write_report(agree, fr, res):
+    lines = ["# RenderMan (Aqsis 1.8.4) against Cycles", "",
+             f"Machine: {machine()}. Written by `benchmarks/bench_aqsis.py` "
+             f"({res[0]}x{res[1]} px; rerun it to reproduce).", "",
+             "## Agreement", "",
+             "Same scene, same size. Cycles: the `rtc render` set-up at 16 spp (and 128 spp, to "
+             "separate Cycles' own sampling noise), no denoising. Aqsis: `rtc export-rsl "
+             "--render` (baked noise, Cycles' sky, sun shadow map), PixelSamples 4x4. Mean "
+             "|sRGB difference| per channel, 0..1; IoU of each layer's effective mask > 0.5 "
+             "(Aqsis `out_eff_*` AOVs against Cycles' `rtc_eff_*` AOVs) over terrain pixels.", "",
+             "| preset | mean abs, all px (16 spp) | all px (128 spp) | terrain px (128 spp) | "
+             "Cycles 16 vs 128 spp | min layer IoU | Aqsis s | Cycles 16 spp s |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in agree:
+        vals = [v["iou"] for v in r["iou"].values() if v["iou"] is not None]
+        worst = f"{min(vals):.3f}" if vals else "–"
+        terr = r["mean_abs_terrain_128spp"]
+        lines.append(f"| {r['preset']} | {r['mean_abs_all_16spp']:.4f} | "
+                     f"{r['mean_abs_all_128spp']:.4f} | "
+                     f"{terr:.4f} | {r['cycles_16spp_vs_128spp']:.4f} | {worst} | "
+                     f"{r['aqsis_s']:.1f} | {r['cycles_16spp_s']:.1f} |")
+    lines += ["", "Per-layer IoU:", ""]
+    for r in agree:
+        parts = [f"{k} {v['iou']:.3f} ({v['pixels']} px)" for k, v in r["iou"].items()
+                 if v["iou"] is not None]
+        lines.append(f"- {r['preset']}: " + (", ".join(parts) or "no limited layer in view"))
+    lines += ["", "## ShadingRate x PixelSamples", "",
+              f"RMSE of the 8-bit sRGB image against ShadingRate {REFERENCE[0]}, PixelSamples "
+              f"{REFERENCE[1]}x{REFERENCE[1]}; time as a ratio to that reference, measured side "
+              "by side in one run.", "",
+              "| preset | ShadingRate | PixelSamples | RMSE | seconds | x reference time |",
+              "|---|---|---|---|---|---|"]
+    for r in fr:
+        lines.append(f"| {r['preset']} | {r['shading_rate']:g} | {r['pixel_samples']}x"
+                     f"{r['pixel_samples']} | {r['rmse']:.4f} | {r['seconds']:.2f} | "
+                     f"{r['time_ratio']:.2f} |")
+    (DOCS / "benchmarks").mkdir(parents=True, exist_ok=True)
+    (DOCS / "benchmarks" / "aqsis.md").write_text("\n".join(lines) + "\n")
+    (DOCS / "benchmarks" / "aqsis.json").write_text(json.dumps(
+        {"machine": machine(), "agreement": agree, "front": fr}, indent=1))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--presets", nargs="*", default=PRESETS)
+    ap.add_argument("--front-presets", nargs="*", default=list(FRONT_PRESETS))
+    ap.add_argument("--res", default="320x200")
+    args = ap.parse_args(argv)
+    if aqsis.find_aqsis() is None:
+        print(f"bench_aqsis: Aqsis not found: {aqsis.HOW_TO_GET}", file=sys.stderr)
+        return 2
+    res = tuple(int(v) for v in args.res.split("x"))
+    work = pathlib.Path(tempfile.mkdtemp(prefix="rtc-bench-aqsis-"))
+    try:
+        agree = agreement(args.presets, res, work)
+        fr = front(args.front_presets, res, work)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    write_report(agree, fr, res)
+    print(f"wrote {DOCS / 'benchmarks' / 'aqsis.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,176 @@
+"""Baked noise: the coarse octaves of every turbulence as textures, so Aqsis shows Cycles' pattern.
+
+Aqsis's ``noise()`` is not Cycles' Perlin noise (and RSL 1 has no integer
+arithmetic to rebuild Cycles' hash), so a procedural export gets the right
+statistics but another pattern: other rock and snow patches than Cycles.
+With ``noise="baked"`` the export splits each turbulence
+T = Σᵢ aᵢ·|2·noise((P+o)·fᵢ) − 1| at the first octave k that a texel cannot
+resolve (fₖ·texel > 1/4): octaves i < k are evaluated here with the model's
+bit-exact Cycles noise (``terrain_model.reference``) on the terrain's surface
+and stored as textures over the map; octaves i ≥ k stay procedural
+(``rtc_turbulence`` from fₖ, aₖ). Those fine octaves are below a texel —
+mostly below a pixel — where only their statistics show.
+
+Surface. The terrain is a height field, so T on it is a function of (x, y):
+texel centres are evaluated at z of the uniform bicubic B-spline surface of
+the export's patch mesh (the heightmap samples plus the phantom ring), the
+surface Aqsis renders. Textures: 16-bit RGB TIFFs ``rtc_noise_<n>.tif``
+(three turbulences each, value = T_low / scale), mip-mapped by the RIB's
+``MakeTexture`` into ``rtc_noise_<n>.tex``; row 0 is the map's north edge.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..terrain_model.heightmap import Heightmap
+from ..terrain_model.plan import ScenePlan, TurbulencePlan
+from ..terrain_model.reference import turbulence as reference_turbulence
+
+__all__ = ["NOISE_MODES", "BakedTurbulence", "NoiseBake", "plan_noise_bake", "bspline_heights",
+           "bake_resolution", "texture_files"]
+
+NOISE_MODES = ("baked", "procedural")
+#: A texel resolves an octave when f · texel ≤ this (4 texels a cycle).
+RESOLVED = 0.25
+_F32 = np.float32
+
+
+@dataclasses.dataclass(frozen=True)
+class BakedTurbulence:
+    """One turbulence's baked part: octaves < ``split`` are in channel ``channel`` of texture
+    ``texture`` (index into :attr:`NoiseBake.textures`) as T_low / ``scale``."""
+
+    layer: int
+    slot: int
+    split: int
+    texture: int
+    channel: int
+    scale: float
+    tp: TurbulencePlan
+
+
+@dataclasses.dataclass(frozen=True)
+class NoiseBake:
+    """Which turbulences are baked, into which textures, over which rectangle."""
+
+    entries: dict
+    """{(layer index, slot): BakedTurbulence}; slots as ``terrain_model.plan``: 0–2 colour,
+    3 bump, 4 crossover."""
+    textures: int
+    width: int
+    height: int
+    x0: float
+    """West edge of the map (metres); textures span x0 .. x0 + extent_x, y0 .. y0 + extent_y."""
+    y0: float
+    extent_x: float
+    extent_y: float
+
+    def get(self, layer: int, slot: int):
+        return self.entries.get((layer, slot))
+
+
+def texture_files(n: int) -> tuple:
+    """(tiff, texture) file names of baked texture ``n``."""
+    return f"rtc_noise_{n}.tif", f"rtc_noise_{n}.tex"
+
+
+def bake_resolution(image_width: int, image_height: int) -> int:
+    """Texels along the map's longer side: 4 per pixel of the image's longer side, 256..2048."""
+    return int(min(2048, max(256, 4 * max(int(image_width), int(image_height)))))
+
+
+def _turbulences(plan: ScenePlan):
+    for lp in plan.layers:
+        for slot, tp in enumerate(lp.colour_turbulence):
+            if tp is not None:
+                yield lp.index, slot, tp
+        if lp.bump is not None:
+            yield lp.index, 3, lp.bump.turbulence
+        if lp.crossover is not None:
+            yield lp.index, 4, lp.crossover
+
+
+def plan_noise_bake(plan: ScenePlan, heightmap: Heightmap, resolution: int) -> NoiseBake | None:
+    """What to bake for ``plan`` on ``heightmap`` at ``resolution`` texels on the longer side;
+    None when no turbulence has an octave a texel resolves."""
+    ex, ey = (float(v) for v in heightmap.extent_m)
+    longest = max(ex, ey)
+    if not (longest > 0 and math.isfinite(longest)):
+        return None
+    texel = longest / max(int(resolution), 2)
+    w = max(2, int(round(ex / texel)))
+    h = max(2, int(round(ey / texel)))
+    texel = max(ex / w, ey / h)
+    entries = {}
+    n = 0
+    for layer, slot, tp in _turbulences(plan):
+        f = np.asarray(tp.frequencies, dtype=np.float64)
+        resolved = np.nonzero(f * texel > RESOLVED)[0]
+        split = int(resolved[0]) if resolved.size else tp.octaves
+        if split == 0:
+            continue
+        scale = float(np.sum(np.abs(np.asarray(tp.amplitudes[:split], dtype=np.float64))))
+        if not (scale > 0 and math.isfinite(scale)):
+            continue
+        entries[(layer, slot)] = BakedTurbulence(layer, slot, split, n // 3, n % 3, scale, tp)
+        n += 1
+    if not entries:
+        return None
+    return NoiseBake(entries, (n + 2) // 3, w, h, -ex / 2, -ey / 2, ex, ey)
+
+
+def _bspline_weights(u: np.ndarray, n_patches: int):
+    """Span index (0..n_patches−1) and the 4 uniform cubic B-spline weights at parameter u."""
+    i = np.clip(np.floor(u).astype(np.int64), 0, n_patches - 1)
+    t = u - i
+    w = np.stack([(1 - t) ** 3, 3 * t ** 3 - 6 * t ** 2 + 4, -3 * t ** 3 + 3 * t ** 2 + 3 * t + 1,
+                  t ** 3], axis=-1) / 6.0
+    return i, w
+
+
+def bspline_heights(heightmap: Heightmap, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """z (metres above the lowest sample) of the export's B-spline surface at the grid
+    ``xs`` (west → east) × ``ys`` (north → south): (len(ys), len(xs)) float64."""
+    h = np.asarray(heightmap.heights, dtype=np.float64)
+    h = h - h.min()
+    rows, cols = h.shape
+    cell = float(heightmap.cell_size_m)
+    # control grid with the phantom ring, rows north → south like the heightmap
+    c = np.empty((rows + 2, cols + 2))
+    c[1:-1, 1:-1] = h
+    c[0, 1:-1] = 2 * h[0] - h[1]
+    c[-1, 1:-1] = 2 * h[-1] - h[-2]
+    c[:, 0] = 2 * c[:, 1] - c[:, 2]
+    c[:, -1] = 2 * c[:, -2] - c[:, -3]
+    # parameter: sample j sits at the start of span j (phantom ring first), x linear in u
+    u = np.clip(np.asarray(xs, dtype=np.float64) / cell + (cols - 1) / 2.0, 0.0, cols - 1.0)
+    v = np.clip((rows - 1) / 2.0 - np.asarray(ys, dtype=np.float64) / cell, 0.0, rows - 1.0)
+    iu, wu = _bspline_weights(u, cols - 1)
+    iv, wv = _bspline_weights(v, rows - 1)
+    tmp = sum(wu[None, :, k] * c[:, iu + k] for k in range(4))          # (rows+2, len(xs))
+    return sum(wv[:, k, None] * tmp[iv + k, :] for k in range(4))       # (len(ys), len(xs))
+
+
+def bake_textures(bake: NoiseBake, heightmap: Heightmap, *, rows_per_chunk: int = 128):
+    """Yield (texture index, (height, width, 3) uint16 array) for every texture of ``bake``."""
+    xs = bake.x0 + (np.arange(bake.width) + 0.5) * bake.extent_x / bake.width
+    ys = (bake.y0 + bake.extent_y) - (np.arange(bake.height) + 0.5) * bake.extent_y / bake.height
+    by_texture = {}
+    for e in bake.entries.values():
+        by_texture.setdefault(e.texture, []).append(e)
+    for n in range(bake.textures):
+        out = np.zeros((bake.height, bake.width, 3), dtype=np.uint16)
+        for r0 in range(0, bake.height, rows_per_chunk):
+            yc = ys[r0:r0 + rows_per_chunk]
+            z = bspline_heights(heightmap, xs, yc)
+            pts = np.stack(np.broadcast_arrays(xs[None, :], yc[:, None], z), axis=-1).astype(_F32)
+            for e in by_texture.get(n, []):
+                low = dataclasses.replace(e.tp, frequencies=e.tp.frequencies[:e.split],
+                                          amplitudes=e.tp.amplitudes[:e.split])
+                t = reference_turbulence(pts, low).astype(np.float64) / e.scale
+                out[r0:r0 + len(yc), :, e.channel] = np.round(np.clip(t, 0, 1) * 65535)
+        yield n, out
