@@ -149,10 +149,19 @@ def aqsis_render(scene, work: pathlib.Path):
 
 
 def iou(a: np.ndarray, b: np.ndarray, where: np.ndarray):
+    """Binary IoU of mask > 0.5 over ``where``, and the pixel count of the union."""
     A = (a > 0.5) & where
     B = (b > 0.5) & where
     union = int((A | B).sum())
     return (int((A & B).sum()) / union) if union else None, union
+
+
+def soft_iou(a: np.ndarray, b: np.ndarray, where: np.ndarray):
+    """Σ min / Σ max of the masks over ``where``: IoU of the coverage itself, which does not
+    flip boundary pixels (a pixel half covered is 0.5 in both) at a threshold."""
+    a, b = np.clip(a[where], 0, 1), np.clip(b[where], 0, 1)
+    den = float(np.maximum(a, b).sum())
+    return float(np.minimum(a, b).sum()) / den if den > 0 else None
 
 
 def agreement(presets, res, work_root):
@@ -164,7 +173,7 @@ def agreement(presets, res, work_root):
         work.mkdir(parents=True, exist_ok=True)
         s16 = _sized(scene, w, h, 16)
         c16, cmask, c16_s, _, plan = cycles_render(s16, 16, work)
-        c128, _, c128_s, _, _ = cycles_render(s16, 128, work)
+        c128, cmask128, c128_s, _, _ = cycles_render(s16, 128, work)
         a, amask, a_s, export_s, _ = aqsis_render(s16, work)
         terrain = amask[0] > 0.5 if 0 in amask else np.ones(a.shape[:2], bool)
         d16 = np.abs(a - c16).mean(axis=2)
@@ -172,8 +181,12 @@ def agreement(presets, res, work_root):
         ious = {}
         for lp in plan.layers[1:]:
             if lp.index in cmask and lp.index in amask:
-                value, union = iou(amask[lp.index], cmask[lp.index], terrain)
-                ious[lp.name] = {"iou": value, "pixels": union}
+                value, union = iou(amask[lp.index], cmask128[lp.index], terrain)
+                value16, _ = iou(amask[lp.index], cmask[lp.index], terrain)
+                cyc, _ = iou(cmask[lp.index], cmask128[lp.index], terrain)
+                ious[lp.name] = {"iou": value, "pixels": union, "iou_16spp": value16,
+                                 "soft_iou": soft_iou(amask[lp.index], cmask128[lp.index], terrain),
+                                 "cycles_16_vs_128_iou": cyc}
         side = np.concatenate([c16, a, np.clip(d16[..., None].repeat(3, 2) * 4, 0, 1)], axis=1)
         _write_png(DOCS / "renders" / "aqsis" / f"{name}.png", side)
         row = {"preset": name, "size": f"{w}x{h}", "mean_abs_all_16spp": float(d16.mean()),
@@ -184,8 +197,10 @@ def agreement(presets, res, work_root):
                "cycles_128spp_s": c128_s}
         rows.append(row)
         worst = min([v["iou"] for v in ious.values() if v["iou"] is not None] or [1.0])
+        soft = min([v["soft_iou"] for v in ious.values() if v["soft_iou"] is not None] or [1.0])
         print(f"{name}: mean|d| all {row['mean_abs_all_16spp']:.4f} (vs 128 spp "
-              f"{row['mean_abs_all_128spp']:.4f}), min IoU {worst:.3f}, aqsis {a_s:.1f} s, "
+              f"{row['mean_abs_all_128spp']:.4f}), min IoU {worst:.3f} (soft {soft:.3f}), "
+              f"aqsis {a_s:.1f} s, "
               f"cycles 16 spp {c16_s:.1f} s", flush=True)
     return rows
 
@@ -234,23 +249,29 @@ def write_report(agree, fr, res):
              "Same scene, same size. Cycles: the `rtc render` set-up at 16 spp (and 128 spp, to "
              "separate Cycles' own sampling noise), no denoising. Aqsis: `rtc export-rsl "
              "--render` (baked noise, Cycles' sky, sun shadow map), PixelSamples 4x4. Mean "
-             "|sRGB difference| per channel, 0..1; IoU of each layer's effective mask > 0.5 "
-             "(Aqsis `out_eff_*` AOVs against Cycles' `rtc_eff_*` AOVs) over terrain pixels.", "",
+             "|sRGB difference| per channel, 0..1. Coverage: each layer's effective mask, Aqsis "
+             "`out_eff_*` AOVs against Cycles' `rtc_eff_*` AOVs at 128 spp, over terrain pixels: "
+             "IoU of mask > 0.5, and soft IoU = Σ min / Σ max of the coverage (a boundary pixel "
+             "counts by how much of it is covered instead of flipping at 0.5). For scale: the "
+             "IoU of Cycles' own 16-spp masks against its 128-spp masks.", "",
              "| preset | mean abs, all px (16 spp) | all px (128 spp) | terrain px (128 spp) | "
-             "Cycles 16 vs 128 spp | min layer IoU | Aqsis s | Cycles 16 spp s |",
-             "|---|---|---|---|---|---|---|---|"]
+             "Cycles 16 vs 128 spp | min layer IoU | min soft IoU | Cycles 16 vs 128 min IoU | "
+             "Aqsis s | Cycles 16 spp s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in agree:
-        vals = [v["iou"] for v in r["iou"].values() if v["iou"] is not None]
-        worst = f"{min(vals):.3f}" if vals else "–"
+        def worst(key):
+            vals = [v[key] for v in r["iou"].values() if v.get(key) is not None]
+            return f"{min(vals):.3f}" if vals else "–"
         terr = r["mean_abs_terrain_128spp"]
         lines.append(f"| {r['preset']} | {r['mean_abs_all_16spp']:.4f} | "
                      f"{r['mean_abs_all_128spp']:.4f} | "
-                     f"{terr:.4f} | {r['cycles_16spp_vs_128spp']:.4f} | {worst} | "
+                     f"{terr:.4f} | {r['cycles_16spp_vs_128spp']:.4f} | {worst('iou')} | "
+                     f"{worst('soft_iou')} | {worst('cycles_16_vs_128_iou')} | "
                      f"{r['aqsis_s']:.1f} | {r['cycles_16spp_s']:.1f} |")
     lines += ["", "Per-layer IoU:", ""]
     for r in agree:
-        parts = [f"{k} {v['iou']:.3f} ({v['pixels']} px)" for k, v in r["iou"].items()
-                 if v["iou"] is not None]
+        parts = [f"{k} {v['iou']:.3f} / soft {v['soft_iou']:.3f} ({v['pixels']} px)"
+                 for k, v in r["iou"].items() if v["iou"] is not None]
         lines.append(f"- {r['preset']}: " + (", ".join(parts) or "no limited layer in view"))
     lines += ["", "## ShadingRate x PixelSamples", "",
               f"RMSE of the 8-bit sRGB image against ShadingRate {REFERENCE[0]}, PixelSamples "
@@ -282,6 +303,9 @@ def main(argv=None):
     try:
         agree = agreement(args.presets, res, work)
         fr = front(args.front_presets, res, work)
+        old = DOCS / "benchmarks" / "aqsis.json"
+        if not args.front_presets and old.is_file():     # keep the front measured before
+            fr = json.loads(old.read_text()).get("front", [])
     finally:
         shutil.rmtree(work, ignore_errors=True)
     write_report(agree, fr, res)

@@ -82,7 +82,7 @@ def _haze_sl(fx, head) -> str:
         "}", ""])
 
 
-def _water_sl(scene, fx, head) -> str:
+def _water_sl(scene, fx, head, aov_masks=()) -> str:
     w = fx.water
     f0 = ((w.ior - 1.0) / (w.ior + 1.0)) ** 2
     return "\n".join(head + [
@@ -98,7 +98,8 @@ def _water_sl(scene, fx, head) -> str:
         f"    float wave_size = {format_float(np.float32(w.wave_size_m))};",
         f"    float wave_frequency = {format_float(np.float32(w.wave_frequency))};",
         f"    color water = {_colour(w.colour)};",
-        f"    color sky = {_colour(sky_colour(scene, fx))})",
+        f"    color sky = {_colour(sky_colour(scene, fx))}"
+        + "".join(f";\n    output varying float {n} = 0" for n in aov_masks) + ")",
         "{",
         "    point Psh = transform(\"shader\", P);",
         "    float h = wave_size * (2 * noise(Psh * wave_frequency) - 1);",
@@ -110,18 +111,22 @@ def _water_sl(scene, fx, head) -> str:
         "    color body = water * (Ka * ambient() + Kd * diffuse(Nf));",
         "    Oi = Os;",
         "    Ci = Oi * (mix(body, sky, fresnel) + Ks * specular(Nf, V, roughness));",
+        *[f"    {n} = 0;  /* the terrain's layer masks (AOVs): no layer shows on the water */"
+          for n in aov_masks],
         "}", ""])
 
 
-def render_effect_shaders(scene, fx: EffectsPlan, *, scene_name: str, version: str) -> dict:
-    """``{file name: text}`` of the effect shaders, in :func:`effect_files` order."""
+def render_effect_shaders(scene, fx: EffectsPlan, *, scene_name: str, version: str,
+                          aov_masks=()) -> dict:
+    """``{file name: text}`` of the effect shaders, in :func:`effect_files` order; the water
+    writes 0 to the terrain's mask AOVs ``aov_masks``, as Cycles' water hides the terrain."""
     texts = {}
     if fx.haze is not None:
         texts[HAZE_FILE] = _haze_sl(fx, _header(HAZE_FILE, "the haze (atmosphere shader)",
                                                 scene_name, version))
     if fx.water is not None:
         texts[WATER_FILE] = _water_sl(scene, fx, _header(WATER_FILE, "the water surface",
-                                                         scene_name, version))
+                                                         scene_name, version), aov_masks)
     return texts
 
 

@@ -102,8 +102,8 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
             write_texture_tiff(folder / texture_files(n)[0], pixels)
     with open(folder / SKY_FILE, "w", encoding="ascii", newline="\n") as fh:
         fh.write(sky_imager_sl(scene.name, version))
-    for name, text in render_effect_shaders(scene, fx, scene_name=scene.name,
-                                            version=version).items():
+    for name, text in render_effect_shaders(scene, fx, scene_name=scene.name, version=version,
+                                            aov_masks=aov_mask_names(symbols)).items():
         with open(folder / name, "w", encoding="ascii", newline="\n") as fh:
             fh.write(text)
     if sky_image is not None:

@@ -27,8 +27,12 @@ ends: the numpy reference (`tests/test_hard_cases_reference.py`), Cycles
 map's centre, the unlit centre pixel equals the reference) and the RSL/RIB export
 (`tests/test_hard_cases_rsl.py`: parses and checks, no `nan`/`inf`, float32-finite
 constants, the patch mesh's size; the shader, evaluated on the grid, finite and
-its masks equal to the reference's). Rejected inputs must fail with the named
-error (checked through the reference path: loading, validation, planning).
+its masks equal to the reference's) — and the real renderer: Aqsis 1.8.4
+(`tests/test_aqsis_render.py`: every shader compiled by `aqsl`, the scene rendered
+at 32×20 by `aqsis` with no ERROR or WARNING line, the linear colour and every
+layer's mask AOV finite; skipped, saying how to get Aqsis, when it is absent).
+Rejected inputs must fail with the named error (checked through the reference
+path: loading, validation, planning).
 
 Generated from `tests/hard_cases.py` by `tools/hard_cases_doc.py`; do not edit by hand.
 
@@ -58,6 +62,7 @@ def _backends(case) -> str:
             extra.append("all black")
         out.append("Cycles" + (f" ({', '.join(extra)})" if extra else ""))
     out.append("RSL")
+    out.append("Aqsis")
     return ", ".join(out)
 
 
