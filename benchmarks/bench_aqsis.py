@@ -304,8 +304,10 @@ def main(argv=None):
         agree = agreement(args.presets, res, work)
         fr = front(args.front_presets, res, work)
         old = DOCS / "benchmarks" / "aqsis.json"
-        if not args.front_presets and old.is_file():     # keep the front measured before
-            fr = json.loads(old.read_text()).get("front", [])
+        if old.is_file():                  # keep the part of the study not rerun this time
+            before = json.loads(old.read_text())
+            agree = agree if args.presets else before.get("agreement", [])
+            fr = fr if args.front_presets else before.get("front", [])
     finally:
         shutil.rmtree(work, ignore_errors=True)
     write_report(agree, fr, res)
