@@ -44,7 +44,6 @@ from rtc_terrain.node_groups.build import build_scene  # noqa: E402
 from rtc_terrain.node_groups.material import build_terrain_material, declare_aovs  # noqa: E402
 from rtc_terrain.rsl_export import aqsis  # noqa: E402
 from rtc_terrain.rsl_export.export import aov_names  # noqa: E402
-from rtc_terrain.rsl_export.modules import AOV_MASK_PREFIX  # noqa: E402
 from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, RIB_FILE  # noqa: E402
 from rtc_terrain.rtc_addon.renderman import export_renderman  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
@@ -118,21 +117,18 @@ def cycles_render(scene, samples: int, work: pathlib.Path):
 
 
 def aqsis_render(scene, work: pathlib.Path):
-    out = work / "rsl"
-    t0 = time.perf_counter()
-    r = export_renderman(scene, out, render=False)
-    names = [f.name for f in r.files]
-    from rtc_terrain.rsl_export.export import export_scene  # the same files, with AOVs
+    """What ``export_renderman(..., render=True)`` renders (Cycles' sky baked for a physical
+    sky, baked noise), exported once with AOVs: sRGB image, {layer index: mask}, seconds."""
+    from rtc_terrain.node_groups.world_bake import bake_world_latlong
+    from rtc_terrain.rsl_export.export import export_scene
+    from rtc_terrain.terrain_model.effects import plan_effects
     from rtc_terrain.terrain_model.terrain import load_terrain, plan_for
 
-    shutil.rmtree(out)
+    out = work / "rsl"
+    t0 = time.perf_counter()
     hm = load_terrain(scene)
-    sky = None
-    if r.sky_baked:
-        from rtc_terrain.node_groups.world_bake import bake_world_latlong
-        from rtc_terrain.terrain_model.effects import plan_effects
-
-        sky = bake_world_latlong(scene, plan_effects(scene, hm))
+    fx = plan_effects(scene, hm)
+    sky = bake_world_latlong(scene, fx) if fx.sky is not None else None
     files = export_scene(scene, out, heightmap=hm, sky_image=sky, aovs=True)
     export_s = time.perf_counter() - t0
     tools = aqsis.find_aqsis()
@@ -141,10 +137,7 @@ def aqsis_render(scene, work: pathlib.Path):
     aovs = aov_names(plan)
     rendered = aqsis.render_rib(tools, out, RIB_FILE, [IMAGE_FILE] + [n + ".exr" for n in aovs])
     image = _read(out / IMAGE_FILE)[..., :3]
-    masks = {}
-    for lp, name in zip(plan.layers, aovs):
-        masks[lp.index] = _read(out / f"{name}.exr")[..., 0]
-    del names
+    masks = {lp.index: _read(out / f"{name}.exr")[..., 0] for lp, name in zip(plan.layers, aovs)}
     return image, masks, rendered.seconds, export_s, out
 
 

@@ -57,9 +57,10 @@ def _header(filename, role, scene_name, version) -> list:
             " * Compile with Aqsis 1.8:  aqsl " + filename + "  (see docs/aqsis.md). */", ""]
 
 
-def sky_colour(scene, fx: EffectsPlan) -> np.ndarray:
-    """Linear RGB that stands in for the sky in the water's reflection."""
-    if fx.sky is not None:
+def sky_colour(scene, fx: EffectsPlan | None) -> np.ndarray:
+    """Linear RGB of the world: the physical sky's mean radiance, else the ambient colour ×
+    strength (the water's reflection, the ``rtc_sky`` imager without a picture of the sky)."""
+    if fx is not None and fx.sky is not None:
         return np.asarray(fx.sky.mean_radiance, dtype=np.float64)
     from ..terrain_model.colour import srgb_to_linear
 

@@ -35,7 +35,8 @@ from .rsl_writer import ExportError, rtc_version, write_shader_modules
 from .noise_bake import NOISE_MODES, bake_resolution, bake_textures, plan_noise_bake, texture_files
 from .world import SKY_FILE, SKY_TEXTURE, SKY_TIFF, sky_imager_sl, write_sky_tiff, write_texture_tiff
 
-__all__ = ["export_scene", "add_cli_arguments", "run_cli", "EXPORT_FILES", "ExportError"]
+__all__ = ["export_scene", "add_cli_arguments", "run_cli", "EXPORT_FILES", "ExportError",
+           "compile_hint", "aov_names"]
 
 #: Every file an export of a scene without effects writes, in this order (effect shaders
 #: come between the modules and the RIB: :func:`export_files`).
@@ -51,6 +52,14 @@ def export_files(fx, sky_image: bool = False, noise_textures: int = 0) -> tuple:
 #: Up to this many samples the RIB notes the decimation's RMS height error
 #: (``terrain.decimate`` re-interpolates the whole map in float64 to measure it).
 _RMS_LIMIT = 2049 * 2049
+
+
+def compile_hint(files) -> str:
+    """The shell line that compiles every exported shader and renders (for a user without
+    ``--render``)."""
+    files = [pathlib.Path(f) for f in files]
+    compiles = " && ".join(f"aqsl {f.name} -o {f.stem}.slx" for f in files if f.suffix == ".sl")
+    return f"cd {files[0].parent} && {compiles} && aqsis {RIB_FILE}"
 
 
 def aov_names(plan) -> list:
@@ -88,7 +97,9 @@ def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:
         if non_empty and not overwrite:
             raise ExportError(out_dir, "the folder is not empty; refusing to write into it",
                               "choose an empty or new folder, or pass overwrite=True "
-                              "(--overwrite) to replace the exported files")
+                              "(--overwrite) to replace the exported files",
+                              panel_fix="choose an empty or new folder, or tick Overwrite to "
+                                        "replace the exported files")
         return True
     return False
 
@@ -155,8 +166,8 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         ``procedural``: Aqsis's ``noise()`` only, as the thesis (same statistics,
         another pattern).
     aovs : bool
-        Also write each layer's effective mask and the linear colour as float TIFFs
-        next to the image when rendered (:func:`aov_names` + ``.exr``, float).
+        Also write each layer's effective mask and the linear colour as float OpenEXR
+        images next to the image when rendered (:func:`aov_names` + ``.exr``).
 
     Returns
     -------
@@ -177,7 +188,8 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
                           "fill or reject no-data samples when loading it")
     if noise not in NOISE_MODES:
         raise ExportError(out_dir, f"noise {noise!r} is not one of {', '.join(NOISE_MODES)}",
-                          "use --noise baked or --noise procedural")
+                          "use --noise baked or --noise procedural",
+                          panel_fix="choose Baked or Procedural noise")
     plan = plan_for(scene, hm)
     fx = plan_effects(scene, hm)
     bake = (plan_noise_bake(plan, hm, bake_resolution(scene.image.width, scene.image.height))
@@ -264,6 +276,5 @@ def run_cli(args, stdout=None, stderr=None) -> int:
         return 1
     for path in files:
         print(path, file=stdout)
-    compiles = " && ".join(f"aqsl {f.name} -o {f.stem}.slx" for f in files if f.suffix == ".sl")
-    print(f"compile and render:  cd {files[0].parent} && {compiles} && aqsis {RIB_FILE}", file=stdout)
+    print(f"compile and render:  {compile_hint(files)}", file=stdout)
     return 0

@@ -196,7 +196,7 @@ def _baked_prefix(feat, lp, slot) -> str | None:
     return f"L{lp.index}_{_SLOT_KIND[slot]}"
 
 
-def _baked_defines(bake, lp, symbols) -> list:
+def _baked_defines(bake, lp) -> list:
     from .noise_bake import texture_files
 
     out = []
@@ -321,7 +321,7 @@ def _setting_h(plan, symbols, head, bake=None) -> str:
         if lp.crossover is not None:
             out += _turbulence_defines(f"{m}_CROSS", lp.crossover, f"layer {lp.name!r} crossover noise")
             out.append(f"#define {m}_CROSS_OFFSET {_triple('vector', lp.crossover.offset)}")
-        out += _baked_defines(bake, lp, symbols)
+        out += _baked_defines(bake, lp)
     if bake is not None:
         out += ["", "/* Baked noise (noise_bake): the coarse octaves are textures over the map,",
                 " * x from RTC_MAP_X0 over RTC_MAP_WIDTH metres, y from RTC_MAP_Y1 (north edge)",

@@ -45,8 +45,11 @@ from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.plan import ScenePlan
 from ..terrain_model.scene import Scene
 from ..terrain_model.terrain import sun_direction
+from .effects import ambient_for_sky, atmosphere_request, water_polygon
 from .modules import AOV_LINEAR, SHADER_NAME, ShaderParameter, comment_text
 from .numbers import format_float, format_float_array, format_int
+from .world import (SHADOW_DEPTH, SHADOW_MAP, SHADOW_RESOLUTION, make_texture_request, sky_request,
+                    sun_view)
 
 __all__ = ["RIB_FILE", "IMAGE_FILE", "camera_world_matrix", "world_to_camera_rib",
            "renderman_fov", "pixel_samples", "rib_string", "control_point_grid", "ground_height",
@@ -327,14 +330,35 @@ def _points_text(xt, yt, zt) -> str:
                      for yr, zrow in zip(yt, zt))
 
 
-def _emit_mesh(w, xt, yt, zs, r0, r1, c0, c1, indent, stats) -> None:
+@dataclasses.dataclass
+class _Band:
+    """A band of control rows: x (cols,) and y (rows,) float32 with their text, z (rows, cols)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+
+    def __post_init__(self):
+        self.xt = format_float_array(self.x)
+        self.yt = [format_float(v) for v in self.y]
+
+    def net(self, r0: int, c0: int) -> np.ndarray:
+        """The 4×4×3 float64 control net of patch (r0, c0)."""
+        net = np.empty((4, 4, 3), dtype=np.float64)
+        net[..., 0] = self.x[None, c0:c0 + 4]
+        net[..., 1] = self.y[r0:r0 + 4, None]
+        net[..., 2] = self.z[r0:r0 + 4, c0:c0 + 4]
+        return net
+
+
+def _emit_mesh(w, band: _Band, r0, r1, c0, c1, indent, stats) -> None:
     """Patches rows r0..r1, columns c0..c1 of the band as one PatchMesh (control points
     r0..r1+3, c0..c1+3), formatted here so that memory stays one mesh's text."""
-    zt = [format_float_array(z[c0:c1 + 3]) for z in zs[r0:r1 + 3]]
+    zt = [format_float_array(z[c0:c1 + 3]) for z in band.z[r0:r1 + 3]]
     stats.tiles += 1
     w(f"{indent}PatchMesh \"bicubic\" {c1 - c0 + 3} \"nonperiodic\" {r1 - r0 + 3} \"nonperiodic\" "
       "\"P\" [\n")
-    w(_points_text(xt[c0:c1 + 3], yt[r0:r1 + 3], zt))
+    w(_points_text(band.xt[c0:c1 + 3], band.yt[r0:r1 + 3], zt))
     w(f"\n{indent}]\n")
 
 
@@ -348,7 +372,7 @@ _REFINE = np.array([[4, 4, 0, 0], [1, 6, 1, 0], [0, 4, 4, 0], [0, 1, 6, 1], [0, 
 MAX_REFINE_PIECES = 256
 
 
-def _emit_refined(w, net, cull, indent, stats, depth=0) -> None:
+def _emit_refined(w, net, cull, indent, stats) -> None:
     """One bicubic B-spline patch (4×4×3 control net) that reaches the eye plane: split into
     four (exact knot insertion), breadth first, until each piece is outside the frustum (left
     out) or clear of the eye plane (written as a ``Patch``), at most
@@ -371,29 +395,25 @@ def _emit_refined(w, net, cull, indent, stats, depth=0) -> None:
     stats.eye_plane_pieces += len(queue)
 
 
-def _emit_region(w, xt, yt, zs, needed, zmin, r0, r1, c0, c1, indent, stats, cull) -> None:
+def _emit_region(w, band, needed, zmin, r0, r1, c0, c1, indent, stats, cull) -> None:
     """Quadtree: a region with no needed patch is left out; one clear of the eye plane is one
     PatchMesh; otherwise it is halved along its longer side, down to single patches."""
     if not needed[r0:r1, c0:c1].any():
         return
     if float(zmin[r0:r1, c0:c1].min()) > EYE_PLANE_Z:
-        _emit_mesh(w, xt, yt, zs, r0, r1, c0, c1, indent, stats)
+        _emit_mesh(w, band, r0, r1, c0, c1, indent, stats)
         return
     if r1 - r0 == 1 and c1 - c0 == 1:
-        net = np.empty((4, 4, 3), dtype=np.float64)
-        net[..., 0] = np.asarray([float(v) for v in xt[c0:c0 + 4]])[None, :]
-        net[..., 1] = np.asarray([float(v) for v in yt[r0:r0 + 4]])[:, None]
-        net[..., 2] = zs[r0:r0 + 4, c0:c0 + 4]
-        _emit_refined(w, net, cull, indent, stats)
+        _emit_refined(w, band.net(r0, c0), cull, indent, stats)
         return
     if r1 - r0 >= c1 - c0:
         m = (r0 + r1) // 2
-        _emit_region(w, xt, yt, zs, needed, zmin, r0, m, c0, c1, indent, stats, cull)
-        _emit_region(w, xt, yt, zs, needed, zmin, m, r1, c0, c1, indent, stats, cull)
+        halves = ((r0, m, c0, c1), (m, r1, c0, c1))
     else:
         m = (c0 + c1) // 2
-        _emit_region(w, xt, yt, zs, needed, zmin, r0, r1, c0, m, indent, stats, cull)
-        _emit_region(w, xt, yt, zs, needed, zmin, r0, r1, m, c1, indent, stats, cull)
+        halves = ((r0, r1, c0, m), (r0, r1, m, c1))
+    for h in halves:
+        _emit_region(w, band, needed, zmin, *h, indent, stats, cull)
 
 
 def write_terrain_tiles(w, heightmap: Heightmap, decimate: int, *, cull: ViewCull | None = None,
@@ -422,16 +442,15 @@ def write_terrain_tiles(w, heightmap: Heightmap, decimate: int, *, cull: ViewCul
             needed = ~cull.hidden(cam)                                   # (npr, npc)
             zmin_patch = _window_min(cam[..., 2])
             del pts, cam
-        xt = format_float_array(x_row)
-        yt = [format_float(y) for y in ys]
+        band = _Band(x_row, ys, zs)
         for c0 in range(0, npc, tile):
             c1 = min(c0 + tile, npc)
             if cull is None:
-                _emit_mesh(w, xt, yt, zs, 0, npr, c0, c1, indent, stats)
+                _emit_mesh(w, band, 0, npr, c0, c1, indent, stats)
                 continue
             need = needed[:, c0:c1]
             stats.culled_patches += int(need.size - need.sum())
-            _emit_region(w, xt, yt, zs, needed, zmin_patch, 0, npr, c0, c1, indent, stats, cull)
+            _emit_region(w, band, needed, zmin_patch, 0, npr, c0, c1, indent, stats, cull)
     return stats
 
 
@@ -449,8 +468,6 @@ def _shadow_decimation(heightmap: Heightmap, decimate: int, resolution: int) -> 
 def default_shadow_resolution(scene: Scene) -> int:
     """Depth-map texels along its longer side: 4 per pixel of the image's longer side,
     256 to 2048."""
-    from .world import SHADOW_RESOLUTION
-
     return int(min(SHADOW_RESOLUTION, max(256, 4 * max(scene.image.width, scene.image.height))))
 
 
@@ -479,10 +496,6 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     (tiff, texture) pairs of baked noise for ``MakeTexture``. Returns what
     was written of the terrain.
     """
-    from .effects import ambient_for_sky, atmosphere_request, water_polygon
-    from .world import (SHADOW_DEPTH, SHADOW_MAP, SHADOW_RESOLUTION, make_texture_request,
-                        sky_request, sun_view)
-
     rows, cols = heightmap.heights.shape
     if rows < 2 or cols < 2:
         raise ValueError(f"the heightmap is {cols}×{rows} samples; a patch mesh needs at least 2×2")
@@ -577,7 +590,7 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
         w(f"  Declare {rib_string(name)} \"varying {kind}\"\n")
         w(f"  Display {rib_string('+' + name + '.exr')} \"exr\" {rib_string(name)} "
           "\"quantize\" [0 0 0 0] \"string exrpixeltype\" [\"float\"]\n")
-    w(f"  # the world behind the terrain (Cycles' world as the camera sees it) and sRGB\n")
+    w("  # the world behind the terrain (Cycles' world as the camera sees it) and sRGB\n")
     w(f"  {sky_request(scene, effects, cam_matrix, im.width, im.height, skymap=skymap)}\n")
     w(f"  # horizontal FOV {format_float(cam.fov_deg)} deg -> RenderMan fov across the smaller "
       f"image side\n")

@@ -31,17 +31,24 @@ class ExportError(RTCError):
     reason : str
         What is wrong.
     fix : str, optional
-        What the user can do about it.
+        What the user can do about it, in the words of the command line / Python API.
+    panel_fix : str, optional
+        The same in the words of the sidebar (:meth:`panel_message`), where they differ.
     """
 
-    def __init__(self, path, reason: str, fix: str | None = None):
+    def __init__(self, path, reason: str, fix: str | None = None, panel_fix: str | None = None):
         self.path = str(path)
         self.reason = reason
         self.fix = fix
-        message = f"{self.path}: {reason}"
-        if fix:
-            message += f" ({fix})"
-        super().__init__(message)
+        self.panel_fix = panel_fix
+        super().__init__(self._message(fix))
+
+    def _message(self, fix) -> str:
+        return f"{self.path}: {self.reason}" + (f" ({fix})" if fix else "")
+
+    def panel_message(self) -> str:
+        """The message with the sidebar's fix (a checkbox, not a flag) where there is one."""
+        return self._message(self.panel_fix or self.fix)
 
 
 def rtc_version(root=None) -> str:

@@ -27,13 +27,13 @@ import math
 
 import numpy as np
 
-from ..terrain_model.colour import srgb_to_linear
+from .effects import sky_colour
 from .modules import comment_text
 from .numbers import format_float
 
 __all__ = ["SKY_SHADER", "SKY_FILE", "SKY_TEXTURE", "SKY_TIFF", "SHADOW_DEPTH", "SHADOW_MAP",
            "SHADOW_RESOLUTION", "HORIZON_BAND", "sky_imager_sl", "sky_request", "SunView",
-           "sun_view", "sky_radiance", "write_sky_tiff", "write_texture_tiff",
+           "sun_view", "write_sky_tiff", "write_texture_tiff",
            "make_texture_request"]
 
 SKY_SHADER = "rtc_sky"
@@ -56,14 +56,6 @@ def _num(x) -> str:
 
 def _vec(kind, v) -> str:
     return f"{kind} (" + ", ".join(_num(c) for c in v) + ")"
-
-
-def sky_radiance(scene, fx) -> np.ndarray:
-    """Linear RGB of the world behind the terrain: ambient colour × strength, or for a physical
-    sky its mean radiance (used when no picture of the sky is given)."""
-    if fx is not None and fx.sky is not None:
-        return np.asarray(fx.sky.mean_radiance, dtype=np.float64)
-    return srgb_to_linear(scene.ambient.colour) * float(scene.ambient.strength)
 
 
 def sky_imager_sl(scene_name: str, version: str) -> str:
@@ -148,7 +140,7 @@ def sky_request(scene, fx, camera_matrix, width: int, height: int, *, skymap: st
         return "[" + " ".join(_num(0.0 if abs(c) < 1e-12 else c) for c in v) + "]"
 
     parts = [f'Imager "{SKY_SHADER}"',
-             f'"color sky" {arr(sky_radiance(scene, fx))}']
+             f'"color sky" {arr(sky_colour(scene, fx))}']
     if skymap:
         parts.append(f'"string skymap" ["{skymap}"]')
     parts += [f'"float haze_below_horizon" [{below}]', f'"color haze" {arr(haze_rgb)}',

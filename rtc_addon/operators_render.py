@@ -202,12 +202,6 @@ class RTC_OT_render_image(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def _panel_words(message: str) -> str:
-    """An export error in the words of the sidebar: its checkbox, not the CLI flag."""
-    return (message.replace("pass overwrite=True (--overwrite)", "tick Overwrite")
-            .replace("use --noise baked or --noise procedural", "choose Baked or Procedural noise"))
-
-
 class RTC_OT_export_rsl(bpy.types.Operator):
     """Export the scene as RenderMan shading-language modules and a RIB scene (for Aqsis)"""
 
@@ -247,7 +241,8 @@ class RTC_OT_export_rsl(bpy.types.Operator):
             result = export_renderman(model_scene(props), out, overwrite=props.export_overwrite,
                                       render=props.export_render, noise=props.export_noise)
         except (RTCError, OSError) as err:
-            self.report({"ERROR"}, _panel_words(str(err)))
+            panel = getattr(err, "panel_message", None)
+            self.report({"ERROR"}, panel() if panel is not None else str(err))
             return {"CANCELLED"}
         if result.image is not None:
             self.report({"INFO"}, f"Exported {len(result.files)} files into {out} and rendered "

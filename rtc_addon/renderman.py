@@ -15,7 +15,7 @@ import pathlib
 import time
 
 from ..rsl_export import aqsis as _aqsis
-from ..rsl_export.export import export_scene
+from ..rsl_export.export import compile_hint, export_scene
 from ..rsl_export.rib_writer import IMAGE_FILE, RIB_FILE
 from ..terrain_model.effects import plan_effects
 from ..terrain_model.terrain import load_terrain
@@ -31,14 +31,6 @@ class RenderManResult:
     """The rendered TIFF (with ``render``), else None."""
     render_seconds: float | None
     sky_baked: bool
-
-
-def compile_hint(files) -> str:
-    """The shell line that compiles every exported shader and renders (for a user without --render)."""
-    files = [pathlib.Path(f) for f in files]
-    shaders = [f.name for f in files if f.suffix == ".sl"]
-    compiles = " && ".join(f"aqsl {n} -o {n[:-3]}.slx" for n in shaders)
-    return f"cd {files[0].parent} && {compiles} && aqsis {RIB_FILE}"
 
 
 def _bake_sky(scene, fx):

@@ -21,9 +21,10 @@ from hard_cases import CASES
 from rtc_terrain.rsl_export import aqsis, export_scene
 from rtc_terrain.rsl_export.export import aov_names
 from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, RIB_FILE
-from rtc_terrain.rtc_addon.renderman import compile_hint, export_renderman
+from rtc_terrain.rsl_export.export import compile_hint
+from rtc_terrain.rtc_addon.renderman import export_renderman
 from rtc_terrain.terrain_model.scene_io import load_scene
-from rtc_terrain.terrain_model.terrain import plan_for
+from rtc_terrain.terrain_model.terrain import load_terrain, plan_for
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PRESETS = sorted(p.stem for p in (ROOT / "scenes").glob("*.toml"))
@@ -55,14 +56,15 @@ def _render(out: pathlib.Path, files, images):
     return aqsis.render_rib(TOOLS, out, RIB_FILE, images)
 
 
-def _check_picture(out: pathlib.Path, masks, what: str):
-    image = _read(out / IMAGE_FILE)
-    assert image.shape[2] == 3 and image.std() > 0, f"{what}: a blank image"
+def _check_aovs(out: pathlib.Path, masks, what: str, *, in_unit_range: bool = True):
+    """The linear colour AOV is finite and ≥ 0; every mask AOV finite (and within 0..1)."""
     linear = _read(out / "out_linear.exr")
     assert np.all(np.isfinite(linear)) and linear.min() >= 0, f"{what}: non-finite colour"
     for name in masks:
         m = _read(out / f"{name}.exr")
-        assert np.all(np.isfinite(m)) and m.min() >= -1e-6 and m.max() <= 1 + 1e-6, (what, name)
+        assert np.all(np.isfinite(m)), (what, name)
+        if in_unit_range:
+            assert m.min() >= -1e-6 and m.max() <= 1 + 1e-6, (what, name)
 
 
 @needs_aqsis
@@ -80,11 +82,11 @@ def test_every_preset_renders_clean_in_aqsis(preset, tmp_path):
 
     out = tmp_path / "aov"
     files = export_scene(scene, out, aovs=True)
-    plan = plan_for(scene, __import__("rtc_terrain.terrain_model.terrain",
-                                      fromlist=["load_terrain"]).load_terrain(scene))
-    names = aov_names(plan)
+    names = aov_names(plan_for(scene, load_terrain(scene)))
     _render(out, files, [IMAGE_FILE] + [n + ".exr" for n in names])
-    _check_picture(out, names[:-1], preset)
+    image = _read(out / IMAGE_FILE)
+    assert image.shape[2] == 3 and image.std() > 0, f"{preset}: a blank image"
+    _check_aovs(out, names[:-1], preset)
 
 
 @needs_aqsis
@@ -98,15 +100,7 @@ def test_every_hard_case_renders_clean_in_aqsis(case, tmp_path):
     _render(out, files, [IMAGE_FILE] + [n + ".exr" for n in names])
     image = _read(out / IMAGE_FILE)
     assert image.shape[:2] == (20, 32)
-    _check_picture_finite(out, names, case.name)
-
-
-def _check_picture_finite(out, names, what):
-    linear = _read(out / "out_linear.exr")
-    assert np.all(np.isfinite(linear)) and linear.min() >= 0, f"{what}: non-finite colour"
-    for name in names[:-1]:
-        m = _read(out / f"{name}.exr")
-        assert np.all(np.isfinite(m)), (what, name)
+    _check_aovs(out, names[:-1], case.name, in_unit_range=False)
 
 
 @needs_aqsis
