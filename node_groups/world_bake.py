@@ -72,14 +72,17 @@ def bake_world_latlong(scene_spec, effects=None, *, width: int = SKY_BAKE_WIDTH,
         r.filepath = tmp
         r.use_file_extension = False
         bpy.ops.render.render(write_still=True, scene=bake.name)
-        import OpenImageIO as oiio  # noqa: N813
-
-        buf = oiio.ImageBuf(tmp)
-        pixels = buf.get_pixels(oiio.FLOAT)
-        if pixels is None or buf.has_error:
-            raise RuntimeError(f"cannot read the baked sky: {buf.geterror()}")
-        rgb = np.asarray(pixels, dtype=np.float32)[..., :3]
-        return np.nan_to_num(rgb, nan=0.0, posinf=0.0, neginf=0.0).clip(0.0, None)
+        # read back with Blender's own loader (not every Blender has OpenImageIO's Python
+        # module); Image.pixels are linear float RGBA, bottom row first
+        image = bpy.data.images.load(tmp, check_existing=False)
+        try:
+            w_px, h_px = image.size
+            pixels = np.empty(w_px * h_px * 4, dtype=np.float32)
+            image.pixels.foreach_get(pixels)
+        finally:
+            bpy.data.images.remove(image)
+        rgb = pixels.reshape(h_px, w_px, 4)[::-1, :, :3]
+        return np.ascontiguousarray(np.nan_to_num(rgb, nan=0.0, posinf=0.0, neginf=0.0).clip(0.0, None))
     finally:
         bpy.data.scenes.remove(bake)
         if obj is not None:

@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from .effects import sky_colour
+from .tiff import write_tiff
 from .modules import comment_text
 from .numbers import format_float
 
@@ -216,21 +217,8 @@ def write_sky_tiff(path, rgb) -> None:
 
 def write_texture_tiff(path, pixels) -> None:
     """Write (rows, cols, 3) float32 or uint16 pixels as a TIFF (row 0 = the top) for
-    ``MakeTexture``."""
-    import OpenImageIO as oiio  # noqa: N813
-
-    pixels = np.ascontiguousarray(pixels)
-    rows, cols, _ = pixels.shape
-    spec = oiio.ImageSpec(cols, rows, 3, "uint16" if pixels.dtype == np.uint16 else "float")
-    spec.attribute("compression", "zip")
-    out = oiio.ImageOutput.create(str(path))
-    if out is None or not out.open(str(path), spec):
-        raise OSError(f"cannot write {path}: {oiio.geterror()}")
-    try:
-        if not out.write_image(pixels):
-            raise OSError(f"cannot write {path}: {out.geterror()}")
-    finally:
-        out.close()
+    ``MakeTexture`` (``tiff.write_tiff``: no OpenImageIO needed inside Blender)."""
+    write_tiff(path, pixels)
 
 
 def make_texture_request() -> str:

@@ -412,9 +412,8 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
 
         box = layout.box()
         box.prop(props, "export_dir")
-        row = box.row()
-        row.prop(props, "export_overwrite")
-        row.prop(props, "export_render")
+        box.prop(props, "export_overwrite")
+        box.prop(props, "export_render")
         box.prop(props, "export_noise")
         box.operator("rtc.export_rsl", text="Export and Render" if props.export_render
                      else "Export RSL/RIB", icon="EXPORT")
