@@ -2,15 +2,19 @@
 
     python rtc.py render SCENE.toml --out OUT.png [--samples N] [--res WxH]
                   [--save-blend FILE] [--overwrite]
+    python rtc.py export-rsl SCENE.toml --out DIR [--render] [--noise baked|procedural]
+    python rtc.py preview SCENE.toml --out DIR
+    python rtc.py farm SCENE.toml ...        (with dask.distributed and the farm/ folder)
     blender --background --python rtc.py -- render SCENE.toml --out OUT.png ...
 
-(``python`` = an interpreter with the ``bpy`` module, e.g. /opt/rtc-venv/bin/python.)
-See ``rtc_addon/batch.py`` for the commands and their guarantees.
+(``python`` = an interpreter with the ``bpy`` module, e.g. .venv/bin/python.)
+The commands and their guarantees: ``cli/`` (``cli/main.py``).
 
-The repository root is the extension's package. Unless Blender has already
-loaded it as an installed extension (then that package is used), this script
-loads the root as the package ``rtc_terrain`` exactly as ``tests/conftest.py``
-does, so the relative imports inside resolve as they do in Blender.
+The repository root is the extension's package. :func:`load_package` is the one
+way to import it from outside (this script, the tests, the benchmarks, the
+tools): unless Blender has already loaded it as an installed extension (then
+that package is used), the root is loaded as the package ``rtc_terrain`` so
+the relative imports inside resolve exactly as they do in Blender.
 """
 
 from __future__ import annotations
@@ -24,8 +28,11 @@ ROOT = pathlib.Path(__file__).resolve().parent
 PACKAGE = "rtc_terrain"
 
 
-def _package_name() -> str:
+def load_package() -> str:
+    """Import the repository root as a package (once); returns the package's name."""
     init = ROOT / "__init__.py"
+    if PACKAGE in sys.modules:
+        return PACKAGE
     for name, mod in list(sys.modules.items()):      # e.g. bl_ext.user_default.rtc_terrain
         f = getattr(mod, "__file__", None)
         if f and getattr(mod, "__path__", None) is not None:
@@ -38,8 +45,22 @@ def _package_name() -> str:
                                                   submodule_search_locations=[str(ROOT)])
     module = importlib.util.module_from_spec(spec)
     sys.modules[PACKAGE] = module
-    spec.loader.exec_module(module)
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[PACKAGE]
+        raise
     return PACKAGE
+
+
+def commands(package: str) -> tuple:
+    """The subcommands: the extension's (``cli.commands.COMMANDS``), then the farm's when the
+    ``farm`` folder is present (it is not in the extension zip) and dask.distributed is
+    installed."""
+    listed = tuple(importlib.import_module(f"{package}.cli.commands").COMMANDS)
+    if (ROOT / "farm" / "cli.py").is_file() and importlib.util.find_spec("distributed"):
+        listed += tuple(importlib.import_module(f"{package}.farm.cli").FARM_COMMANDS)
+    return listed
 
 
 def _argv() -> list:
@@ -58,9 +79,10 @@ def _argv() -> list:
     return argv[1:]
 
 
-def run() -> int:
-    batch = importlib.import_module(f"{_package_name()}.rtc_addon.batch")
-    return batch.main(_argv())
+def run(argv=None) -> int:
+    package = load_package()
+    main = importlib.import_module(f"{package}.cli.main").main
+    return main(_argv() if argv is None else argv, commands(package))
 
 
 if __name__ == "__main__":

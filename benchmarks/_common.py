@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import pathlib
 import platform
@@ -14,13 +13,13 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def load_package():
-    if "rtc_terrain" not in sys.modules:
-        spec = importlib.util.spec_from_file_location(
-            "rtc_terrain", ROOT / "__init__.py", submodule_search_locations=[str(ROOT)])
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["rtc_terrain"] = module
-        spec.loader.exec_module(module)
-    return sys.modules["rtc_terrain"]
+    """The repository root as the package ``rtc_terrain`` (``rtc.load_package``)."""
+    sys.path.insert(0, str(ROOT))
+    try:
+        import rtc
+    finally:
+        sys.path.remove(str(ROOT))
+    return sys.modules[rtc.load_package()]
 
 
 def median_time(fn, repeats: int = 3) -> float:

@@ -8,7 +8,6 @@ generators use.
 
 from __future__ import annotations
 
-import importlib.util
 import pathlib
 import sys
 import time
@@ -17,12 +16,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def _load():
-    if "rtc_terrain" not in sys.modules:
-        spec = importlib.util.spec_from_file_location(
-            "rtc_terrain", ROOT / "__init__.py", submodule_search_locations=[str(ROOT)])
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["rtc_terrain"] = mod
-        spec.loader.exec_module(mod)
+    from _common import load_package
+
+    load_package()
     from rtc_terrain.terrain_model import generators, noise
     return generators, noise
 

@@ -48,14 +48,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def _load_package():
-    import importlib.util
+    from _common import load_package
 
-    if "rtc_terrain" not in sys.modules:
-        spec = importlib.util.spec_from_file_location(
-            "rtc_terrain", ROOT / "__init__.py", submodule_search_locations=[str(ROOT)])
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["rtc_terrain"] = mod
-        spec.loader.exec_module(mod)
+    load_package()
 
 
 # ---------------------------------------------------------------------------

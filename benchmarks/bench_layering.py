@@ -38,7 +38,7 @@ import _metrics as M  # noqa: E402
 import _render as R  # noqa: E402
 from _common import machine  # noqa: E402
 
-from rtc_terrain.node_groups import benchmark_variants as V  # noqa: E402
+import material_variants as V  # noqa: E402
 
 LIT = ("shipped", "mix_color", "mirror")
 

@@ -11,12 +11,13 @@ plus ``material`` — the terrain material (``build_terrain_material``) of a
 plan with 1 .. 32 layers, in a fresh process per repeat, against its own
 floor ``node floor``: the same number of nodes and links made with bare
 ``nodes.new`` / ``links.new`` calls in one node tree (what any builder of
-this graph through bpy pays) — and ``material memo``, the same builder with
-each shared group (Turbulence n, Four Colour, Bump, Resolve …) built once
-per build instead of once per group node (a what-if: the shipped builder
-clears and refills a shared group at every use). The layers are synthetic: a base and children
-(every fourth a grandchild), each with four-colour noise (4 octaves), bump
-(4 octaves) and a height band with crossover noise.
+this graph through bpy pays), both measured side by side in one run. The
+builder (re)builds each shared group (Turbulence n, Four Colour, Bump,
+Resolve …) once per build, however many group nodes use it
+(``datablocks.GroupRegistry``); ``group_builds`` in the JSON counts those
+(re)builds and equals ``groups``. The layers are synthetic: a base and
+children (every fourth a grandchild), each with four-colour noise (4
+octaves), bump (4 octaves) and a height band with crossover noise.
 
 Memory: ``peak+`` is the growth of the process's peak RSS during the timed
 step (``/proc/self/clear_refs`` resets VmHWM just before it), ``maxrss`` the
@@ -24,6 +25,11 @@ whole process's peak.
 
     .venv/bin/python benchmarks/bench_scaling.py [--quick] [--sizes 257 1025] [--layers 1 8]
         [--json out.json]
+
+``--sizes`` with no sizes skips the import part (``--layers`` likewise the
+material part), e.g. only the node build for 1, 8 and 32 layers::
+
+    .venv/bin/python benchmarks/bench_scaling.py --sizes --layers 1 8 32
 """
 
 from __future__ import annotations
@@ -31,7 +37,6 @@ from __future__ import annotations
 import argparse
 import gc
 import json
-import os
 import pathlib
 import resource
 import subprocess
@@ -85,37 +90,12 @@ def _created(material):
     return nodes, links, len(seen)
 
 
-def _memoise_groups(material_module) -> None:
-    """Make the material builder build each shared group once per build (what-if).
-
-    ``build_terrain_material`` calls a group builder for every group *node*
-    (e.g. ``build_turbulence_group(n)`` once per turbulence), and each call
-    clears and refills the shared group; here each distinct group is built
-    once. Only for the ``material_memo`` measurement, in its own process.
-    """
-    import functools
-
-    for name in ("build_turbulence_group", "build_four_colour_group", "build_bump_group",
-                 "build_resolve_group", "build_terrain_inputs_group"):
-        fn = getattr(material_module, name)
-        cache = {}
-
-        def memo(*args, _fn=fn, _cache=cache):
-            key = tuple(tuple(a) if isinstance(a, (list, tuple)) else a for a in args)
-            tree = _cache.get(key)
-            if tree is None:
-                tree = _cache[key] = _fn(*args)
-            return tree
-
-        setattr(material_module, name, functools.wraps(fn)(memo))
-
-
 def run_material(variant: str, n_layers: int) -> dict:
-    """One measurement in this (fresh) process: 'material', 'material memo' or 'node floor'."""
+    """One measurement in this (fresh) process: 'material' or 'node floor'."""
     import bpy
 
     load_package()
-    from rtc_terrain.node_groups import material as material_module
+    from rtc_terrain.node_groups.datablocks import GroupRegistry
     from rtc_terrain.node_groups.material import build_terrain_material
     from rtc_terrain.terrain_model.plan import plan_scene
 
@@ -130,12 +110,10 @@ def run_material(variant: str, n_layers: int) -> dict:
     gc.collect()
     rss0 = BI._status_kb("VmRSS")
     reset = BI._reset_peak()
+    registry = GroupRegistry()
     c0, t0 = time.process_time(), time.perf_counter()
     if variant == "material":
-        build_terrain_material(plan, name="RTC Terrain")
-    elif variant == "material memo":
-        _memoise_groups(material_module)
-        material_module.build_terrain_material(plan, name="RTC Terrain")
+        build_terrain_material(plan, name="RTC Terrain", groups=registry)
     elif variant == "node floor":
         m = bpy.data.materials.new("floor")
         tree = m.node_tree
@@ -148,7 +126,7 @@ def run_material(variant: str, n_layers: int) -> dict:
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     hwm = BI._status_kb("VmHWM")
     return {"seconds": cpu, "wall_seconds": wall, "nodes": nodes, "links": links,
-            "groups": groups,
+            "groups": groups, "group_builds": sum(registry.builds.values()),
             "peak_plus_mb": (hwm - rss0) / 1024.0 if reset else float("nan"),
             "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
@@ -170,8 +148,8 @@ def _med(rows, key):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--sizes", type=int, nargs="+")
-    ap.add_argument("--layers", type=int, nargs="+")
+    ap.add_argument("--sizes", type=int, nargs="*", help="terrain sizes (none: skip imports)")
+    ap.add_argument("--layers", type=int, nargs="*", help="layer counts (none: skip materials)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", type=pathlib.Path)
     ap.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
@@ -185,8 +163,10 @@ def main(argv=None):
             variant, n_layers = rest
             print(json.dumps(run_material(variant.replace("_", " "), int(n_layers))))
         return 0
-    sizes = args.sizes or ([257, 1025] if args.quick else [257, 1025, 2049, 4097])
-    layer_counts = args.layers or ([1, 8] if args.quick else [1, 2, 4, 8, 16, 32])
+    sizes = args.sizes if args.sizes is not None else (
+        [257, 1025] if args.quick else [257, 1025, 2049, 4097])
+    layer_counts = args.layers if args.layers is not None else (
+        [1, 8] if args.quick else [1, 2, 4, 8, 16, 32])
     print(f"machine: {machine()}; median of {args.repeats} fresh processes per variant", flush=True)
     out = {"study": "scaling", "machine": machine(), "clock": "cpu", "repeats": args.repeats,
            "sizes": {}, "layers": {}}
@@ -213,7 +193,7 @@ def main(argv=None):
                 args.json.parent.mkdir(parents=True, exist_ok=True)
                 args.json.write_text(json.dumps(out, indent=1))
     for n_layers in layer_counts:
-        res = {v: [] for v in ("node_floor", "material", "material_memo")}
+        res = {v: [] for v in ("node_floor", "material")}
         for _ in range(args.repeats):
             for v in res:
                 res[v].append(_child(["material", v, n_layers]))
@@ -222,14 +202,13 @@ def main(argv=None):
                    "times": [r["seconds"] for r in rs]} for v, rs in res.items()}
         first = res["material"][0]
         row.update({"nodes": first["nodes"], "links": first["links"], "groups": first["groups"],
-                    "time_ratio": row["material"]["seconds"] / row["node_floor"]["seconds"],
-                    "memo_ratio": row["material_memo"]["seconds"] / row["node_floor"]["seconds"]})
+                    "group_builds": first["group_builds"],
+                    "time_ratio": row["material"]["seconds"] / row["node_floor"]["seconds"]})
         out["layers"][str(n_layers)] = row
         print(f"{n_layers} layers ({first['nodes']} nodes, {first['links']} links, "
-              f"{first['groups']} groups): material {row['material']['seconds'] * 1e3:.1f} ms, "
+              f"{first['groups']} groups, {first['group_builds']} group builds): "
+              f"material {row['material']['seconds'] * 1e3:.1f} ms, "
               f"node floor {row['node_floor']['seconds'] * 1e3:.1f} ms (×{row['time_ratio']:.2f}); "
-              f"groups built once {row['material_memo']['seconds'] * 1e3:.1f} ms "
-              f"(×{row['memo_ratio']:.2f}); "
               f"peak+ {row['material']['peak_plus_mb']:.1f} MB", flush=True)
         if args.json:
             args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -669,7 +669,7 @@ def write_report(data, front, docs: pathlib.Path, quick: bool) -> str:
               "shipped one (only the modules the plan needs; layers as nested Mix Shader "
               "closures), **Mix Color** (same modules, one Diffuse BSDF fed by Mix Color / Mix "
               "Vector layering of the same colours and bump normals; "
-              "`node_groups/benchmark_variants.py`) and **mirror everything** (every module for "
+              "`benchmarks/material_variants.py`) and **mirror everything** (every module for "
               "every layer, switched-off features as zero amplitudes / neutral limits). Node "
               "counts are flattened (groups expanded), before Cycles' constant folding. "
               "`benchmarks/bench_layering.py` prints the same on its own.", "",
@@ -711,23 +711,23 @@ def write_report(data, front, docs: pathlib.Path, quick: bool) -> str:
                      f"{r['time_ratio']:.2f} | {r['floor']['peak_plus_mb']:.0f} | "
                      f"{r['rtc']['peak_plus_mb']:.0f} | {r['peak_ratio']:.2f} | "
                      f"{r['rtc']['maxrss_mb']:.0f} |")
+        memo = any("material_memo" in r for r in sc["layers"].values())  # older runs' what-if
         L += ["", "| layers | nodes / links / groups written | material ms | node floor ms | ratio "
-              "| groups built once ms | ratio | material peak+ MB |",
-              "|---|---|---|---|---|---|---|---|"]
+              + ("| groups built once ms | ratio " if memo else "") + "| material peak+ MB |",
+              "|---|---|---|---|---|" + ("---|---|" if memo else "") + "---|"]
         for n, r in sorted(sc["layers"].items(), key=lambda kv: int(kv[0])):
-            memo = r.get("material_memo", {}).get("seconds", float("nan"))
+            what_if = (f"{ms(r.get('material_memo', {}).get('seconds', float('nan')))} | "
+                       f"{f3(r.get('memo_ratio'), 2)} | ") if memo else ""
             L.append(f"| {n} | {r['nodes']} / {r['links']} / {r['groups']} | "
                      f"{r['material']['seconds'] * 1e3:.1f} | {r['node_floor']['seconds'] * 1e3:.1f} | "
-                     f"{r['time_ratio']:.2f} | {ms(memo)} | {f3(r.get('memo_ratio'), 2)} | "
+                     f"{r['time_ratio']:.2f} | {what_if}"
                      f"{r['material']['peak_plus_mb']:.1f} |")
-        L += ["", "Why the material build grows faster than its node count: "
-              "`build_terrain_material` calls a group builder for every group *node* — "
-              "`build_turbulence_group(n)` once per turbulence, `build_four_colour_group()` once "
-              "per layer, … — and each call clears and refills the shared group (and Blender "
-              "updates every user of it). \"Groups built once\" is the same builder with each "
-              "distinct group built once per build (`bench_scaling._memoise_groups`, a what-if "
-              "measured in its own process; the resulting material's `snapshot_material` is "
-              "identical): it brings the build down to about the bare node floor."]
+        L += ["", "`build_terrain_material` (re)builds each shared group (Turbulence n, Four "
+              "Colour, Bump, Resolve …) once per build, however many group nodes use it "
+              "(`datablocks.GroupRegistry`): the groups column counts them. Clearing and "
+              "refilling a shared group at every group node instead (the builder before "
+              "that change) cost ×3–7 the node floor at 1–32 layers, as Blender updates every "
+              "user of a group each time it is refilled."]
         if sc["sizes"] and "1025" in sc["sizes"] and sc["layers"]:
             fl = sc["sizes"]["1025"]["floor"]["seconds"]
             L += ["", "Against the 1025² import floor: " + ", ".join(

@@ -1,9 +1,9 @@
 """The ``farm`` subcommand of ``rtc`` (and the internal ``farm-render`` each task runs).
 
-Importing this module adds :func:`add_farm_commands` to
-``rtc_addon.batch.SUBCOMMAND_HOOKS``; ``batch.build_parser`` imports it when
-the ``farm`` package is present and dask.distributed is installed. Nothing
-heavy is imported until a farm command runs (``rtc render`` stays as fast).
+:data:`FARM_COMMANDS` lists them as ``cli.commands.Command`` entries; ``rtc.py``
+passes them to ``cli.main.main`` beside the extension's own commands when the
+``farm`` package is present and dask.distributed is installed. Nothing heavy
+is imported until a farm command runs (``rtc render`` stays as fast).
 
     rtc farm SCENE.toml --frames 1-240 --camera-path PATH.toml --out DIR
     rtc farm SCENE.toml --tiles 4x4 --out DIR
@@ -21,12 +21,13 @@ import pathlib
 import signal
 import threading
 
-from ..rtc_addon import batch
-from ..rtc_addon.batch import (UsageError, _positive_int, _raise_interrupt, _resolution,
-                                add_subcommand)
+from ..cli.args import (UsageError, non_negative_int, positive_float, positive_int,
+                        resolution)
+from ..cli.commands import Command
+from ..cli.progress import raise_interrupt
 from .tasks import FORMATS
 
-__all__ = ["add_farm_commands", "cmd_farm", "default_workers"]
+__all__ = ["FARM_COMMANDS", "FARM", "FARM_RENDER", "cmd_farm", "default_workers"]
 
 DESCRIPTION = """\
 Render an animation (one task per frame along a camera path), a tiled still
@@ -40,26 +41,6 @@ sidecar; a re-run skips complete outputs. See docs/farm.md."""
 def default_workers() -> int:
     """Local workers when --workers is not given: the cores, at most 4."""
     return max(1, min(4, os.cpu_count() or 1))
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be ≥ 0")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return v
 
 
 def _frames(text: str) -> list:
@@ -93,10 +74,7 @@ def _assignment(many: bool):
     return parse
 
 
-def add_farm_commands(parser) -> None:
-    """The SUBCOMMAND_HOOKS hook: adds ``farm`` (and the unlisted ``farm-render``)."""
-    p = add_subcommand(parser, "farm", cmd_farm, description=DESCRIPTION,
-                       help="render frames, tiles or a parameter sweep on a Dask cluster")
+def _farm_arguments(p) -> None:
     p.add_argument("scene", metavar="SCENE.toml", help="scene file (the workers read it)")
     job = p.add_mutually_exclusive_group(required=True)
     job.add_argument("--frames", type=_frames, metavar="LIST",
@@ -114,28 +92,26 @@ def add_farm_commands(parser) -> None:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="a running Dask scheduler, e.g. tcp://head:8786")
-    where.add_argument("--workers", type=_positive_int, metavar="N",
+    where.add_argument("--workers", type=positive_int, metavar="N",
                        help=f"local cluster size (default {default_workers()} here)")
     p.add_argument("--set", action="append", type=_assignment(False), default=[],
                    metavar="KEY=VALUE", help="override a field in every task")
-    p.add_argument("--samples", type=_positive_int, metavar="N", help="override image.samples")
-    p.add_argument("--res", type=_resolution, metavar="WxH",
+    p.add_argument("--samples", type=positive_int, metavar="N", help="override image.samples")
+    p.add_argument("--res", type=resolution, metavar="WxH",
                    help="override image.width/height (for --tiles: the whole still)")
     p.add_argument("--format", choices=tuple(FORMATS),
                    help="output format (default png8; png16 for --tiles)")
-    p.add_argument("--retries", type=_non_negative_int, default=2, metavar="N",
+    p.add_argument("--retries", type=non_negative_int, default=2, metavar="N",
                    help="extra attempts of a failed render (default 2)")
-    p.add_argument("--task-timeout", type=_positive_float, metavar="S",
+    p.add_argument("--task-timeout", type=positive_float, metavar="S",
                    help="kill (and retry) a render that takes longer")
-    p.add_argument("--render-threads", type=_non_negative_int, metavar="N",
+    p.add_argument("--render-threads", type=non_negative_int, metavar="N",
                    help="Cycles threads per render; 0 = all cores (default: cores ÷ workers "
                         "for a local cluster, 0 with --scheduler)")
     p.add_argument("--force", action="store_true", help="render complete outputs again")
     p.add_argument("--python", metavar="PATH",
                    help="interpreter with bpy on the workers (default: this one)")
     p.add_argument("--rtc", metavar="PATH", help="rtc.py on the workers (default: this one)")
-    r = add_subcommand(parser, "farm-render", _farm_render)      # internal: one task; unlisted
-    r.add_argument("payload")
 
 
 def _farm_render(args) -> int:
@@ -210,7 +186,7 @@ def cmd_farm(args) -> int:
         return state["client"]
 
     main = threading.current_thread() is threading.main_thread()
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if main else None  # clean exit
+    old_term = signal.signal(signal.SIGTERM, raise_interrupt) if main else None  # clean exit
     try:
         summary = run_job(job, make_client=make_client, python=args.python, rtc=args.rtc,
                           retries=args.retries, task_timeout=args.task_timeout,
@@ -243,9 +219,9 @@ def _complete(task) -> bool:
     return is_complete(task.out, task.key)
 
 
-def _register() -> None:
-    if add_farm_commands not in batch.SUBCOMMAND_HOOKS:
-        batch.SUBCOMMAND_HOOKS.append(add_farm_commands)
-
-
-_register()
+FARM = Command("farm", cmd_farm, _farm_arguments, description=DESCRIPTION,
+               help="render frames, tiles or a parameter sweep on a Dask cluster")
+#: Internal: what each farm task runs (one render, one process); not in ``--help``.
+FARM_RENDER = Command("farm-render", _farm_render, lambda p: p.add_argument("payload"))
+#: The farm's commands, for ``cli.main.main(argv, COMMANDS + FARM_COMMANDS)``.
+FARM_COMMANDS = (FARM, FARM_RENDER)

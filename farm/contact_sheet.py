@@ -21,7 +21,7 @@ import pathlib
 
 import numpy as np
 
-from ..rtc_addon.batch import _unlink, commit, temp_path
+from ..terrain_model.atomic import atomic_output, write_text
 from . import bitmap_font
 from . import tasks as _tasks
 
@@ -179,13 +179,9 @@ def make_contact_sheet(items, out, *, cols: int, font: str = "auto") -> dict:
             if not ok:
                 raise RuntimeError(f"render_text failed: {buf.geterror()}")
     buf.specmod().attribute("oiio:ColorSpace", "sRGB")
-    tmp = temp_path(out)
-    try:
+    with atomic_output(out, overwrite=True) as tmp:
         if not buf.write(str(tmp), oiio.UINT8):
             raise RuntimeError(f"{out}: cannot be written ({buf.geterror()})")
-        commit(tmp, out, overwrite=True)
-    finally:
-        _unlink(tmp)
     return {"font": text.kind, "cols": cols, "rows": rows, "cell": [cell_w, cell_h],
             "missing": sum(im is None for im in images)}
 
@@ -214,7 +210,7 @@ def sheet_for_job(job, failed=(), font: str = "auto") -> str:
                              "values": t.labels, "key": t.key,
                              "status": "failed" if t.name in failed else "ok"}
                             for t in job.tasks]}
-    _tasks._atomic_write_text(out_dir / "sweep.json", json.dumps(manifest, indent=1) + "\n")
+    write_text(out_dir / "sweep.json", json.dumps(manifest, indent=1) + "\n", overwrite=True)
     key = sheet_key(job)
     if not failed and _tasks.is_complete(job.final, key):
         return "complete already"

@@ -49,7 +49,9 @@ import sys
 import threading
 import time
 
-from ..rtc_addon.batch import RenderProgress, UsageError, _fresh_file, _unlink, commit, temp_path
+from ..cli.args import UsageError
+from ..cli.progress import RenderProgress
+from ..terrain_model.atomic import remove_quietly
 from ..terrain_model.errors import RTCError
 from . import tasks as _tasks
 from .jobs import FORMATS, effective_scene, load_base, task_key
@@ -110,7 +112,7 @@ class ParentWatch:
             reason = self.orphaned()
             if reason and not self._stop.is_set():
                 for p in list(self.cleanup_paths):
-                    _unlink(p)
+                    remove_quietly(p)
                 _tasks.append_log(self.log, task=self.name, status="abandoned", reason=reason)
                 os._exit(EXIT_ORPHANED)
 
@@ -180,11 +182,10 @@ def render_payload(payload: dict, *, watch: ParentWatch | None = None) -> dict:
     if not out.parent.is_dir():
         out.parent.mkdir(parents=True, exist_ok=True)
 
-    import bpy
-
     from ..node_groups.build import build_scene
+    from ..node_groups.render_file import fresh_scene, render_to_file
 
-    bpy_scene = _fresh_file()
+    bpy_scene = fresh_scene()
     t_build = time.monotonic()
     build_scene(scene, bpy_scene)
     r = bpy_scene.render
@@ -200,26 +201,17 @@ def render_payload(payload: dict, *, watch: ParentWatch | None = None) -> dict:
     if threads > 0:
         r.threads_mode = "FIXED"
         r.threads = threads
-    tmp = temp_path(out)
-    if watch is not None:
-        watch.cleanup_paths.append(tmp)
-    r.filepath = str(tmp)
-    r.use_file_extension = True
     progress = RenderProgress(out=io.StringIO(), tick_s=3600.0)
-    progress.cleanup_paths.append(tmp)
+    size = _expected_size(payload, scene)
+
+    def on_temp(tmp):
+        progress.cleanup_paths.append(tmp)
+        if watch is not None:
+            watch.cleanup_paths.append(tmp)
+
     t_render = time.monotonic()
-    try:
-        with progress:
-            status = bpy.ops.render.render(write_still=True, scene=bpy_scene.name)
-        if "FINISHED" not in status:
-            raise RuntimeError(f"the render did not finish ({', '.join(sorted(status))})")
-        if not tmp.is_file():
-            raise RuntimeError(f"Cycles wrote no image to {tmp}")
-        size = _expected_size(payload, scene)
-        _check_image(tmp, size)
-        commit(tmp, out, overwrite=True)
-    finally:
-        _unlink(tmp)
+    render_to_file(bpy_scene, out, overwrite=True, around=progress, on_temp=on_temp,
+                   check=lambda tmp: _check_image(tmp, size))
     t_end = time.monotonic()
     info = {"name": name, "format": fmt, "border": list(border) if border else None,
             "width": size[0], "height": size[1], "build_s": round(t_render - t_build, 3),

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import pathlib
 import secrets
 import subprocess
@@ -39,7 +38,8 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from ..rtc_addon.batch import _fmt_s
+from ..cli.progress import format_duration
+from ..terrain_model.atomic import write_text
 from . import tasks as _tasks
 
 __all__ = ["Summary", "run_job", "start_local_cluster", "connect", "pending_tasks",
@@ -74,7 +74,7 @@ class Summary:
         return not self.failed and self.final_status in (None, "written", "complete already")
 
     def line(self) -> str:
-        text = (f"{PROG}: summary: {self.total} tasks in {_fmt_s(self.wall_s)}: "
+        text = (f"{PROG}: summary: {self.total} tasks in {format_duration(self.wall_s)}: "
                 f"{self.rendered} rendered, {self.skipped} skipped, {len(self.failed)} failed")
         if self.final:
             text += f"; {pathlib.Path(self.final).name}: {self.final_status}"
@@ -140,7 +140,7 @@ def failure_reason(exc) -> str:
 def _write_manifest(job) -> None:
     out = pathlib.Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    _tasks._atomic_write_text(out / "job.json", json.dumps(job.manifest(), indent=1) + "\n")
+    write_text(out / "job.json", json.dumps(job.manifest(), indent=1) + "\n", overwrite=True)
 
 
 class _Progress:
@@ -167,11 +167,11 @@ class _Progress:
         if left == 0:
             eta = "0:00"
         elif ran > 0:
-            eta = _fmt_s((now - self.t0) / ran * left)
+            eta = format_duration((now - self.t0) / ran * left)
         else:
             eta = "?"
         return (f"{PROG}: {self.done}/{self.total} tasks ({self.rendered} rendered, "
-                f"{self.skipped} skipped, {self.failed} failed), elapsed {_fmt_s(now - self.t0)}, "
+                f"{self.skipped} skipped, {self.failed} failed), elapsed {format_duration(now - self.t0)}, "
                 f"ETA {eta}")
 
     def emit(self):

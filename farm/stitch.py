@@ -19,7 +19,7 @@ from __future__ import annotations
 import hashlib
 import pathlib
 
-from ..rtc_addon.batch import _unlink, commit, temp_path
+from ..terrain_model.atomic import atomic_output
 from . import tasks as _tasks
 
 __all__ = ["stitch", "stitch_job", "still_key", "StitchError"]
@@ -77,13 +77,9 @@ def stitch(tiles, width: int, height: int, out) -> pathlib.Path:
         # the tile's own origin is (0, 0): paste its whole data window at (x0, y0)
         if not oiio.ImageBufAlgo.paste(dst, x0, y0, 0, 0, buf):
             raise StitchError(f"paste failed: {dst.geterror()}")
-    tmp = temp_path(out)
-    try:
+    with atomic_output(out, overwrite=True) as tmp:
         if not dst.write(str(tmp), first.format):
             raise StitchError(f"{out}: cannot be written ({dst.geterror()})")
-        commit(tmp, out, overwrite=True)
-    finally:
-        _unlink(tmp)
     return out
 
 

@@ -33,9 +33,10 @@ import hashlib
 import json
 import os
 import pathlib
-import secrets
 import socket
 import time
+
+from ..terrain_model.atomic import write_text
 
 __all__ = ["done_path", "file_sha256", "is_complete", "read_done", "write_done", "command",
            "border_fractions", "append_log", "RESULT_VERSION", "FORMATS"]
@@ -91,28 +92,13 @@ def is_complete(out, key: str) -> bool:
         return False
 
 
-def _atomic_write_text(path: pathlib.Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.rtc-tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-
-
 def write_done(out, key: str, **info) -> dict:
     """Record ``out`` as complete for ``key`` (after ``out`` itself is in place)."""
     out = pathlib.Path(out)
     data = {"version": RESULT_VERSION, "key": key, "file": out.name,
             "bytes": out.stat().st_size, "sha256": file_sha256(out),
             "host": socket.gethostname(), "finished": time.time(), **info}
-    _atomic_write_text(done_path(out), json.dumps(data, indent=1, sort_keys=True) + "\n")
+    write_text(done_path(out), json.dumps(data, indent=1, sort_keys=True) + "\n", overwrite=True)
     return data
 
 

@@ -14,7 +14,7 @@ group                       module                        built by
 
 :func:`build_terrain_material` assembles them into the terrain material
 (``terrain_shader.sl``); :func:`declare_aovs` declares its test AOVs on a view
-layer; :func:`snapshot_material` dumps a material canonically for tests.
+layer.
 Mesh, scene set-up and orchestration live in ``mesh.py``, ``scene_setup.py``
 and ``build.py``.
 """
@@ -24,7 +24,6 @@ from .datablocks import PREFIX, TAG, remove_unused_rtc_groups
 from .four_colour import build_four_colour_group
 from .material import build_terrain_material, declare_aovs, rebuild_report
 from .resolve import build_resolve_group, resolve_group_name
-from .snapshot import snapshot_material, snapshot_tree
 from .terrain_inputs import build_terrain_inputs_group
 from .turbulence import build_turbulence_group, turbulence_group_name
 
@@ -33,5 +32,5 @@ __all__ = [
     "build_bump_group", "build_four_colour_group", "build_resolve_group",
     "build_terrain_inputs_group", "build_terrain_material", "build_turbulence_group",
     "declare_aovs", "rebuild_report", "remove_unused_rtc_groups", "resolve_group_name",
-    "snapshot_material", "snapshot_tree", "turbulence_group_name",
+    "turbulence_group_name",
 ]

@@ -27,7 +27,6 @@ object and material, and no orphaned RTC datablocks.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -35,14 +34,15 @@ import bpy
 from mathutils import Vector
 
 from ..terrain_model.effects import EffectsPlan, plan_effects
-from ..terrain_model.errors import SceneValidationError
+from ..terrain_model.errors import FieldError, SceneValidationError
 from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.plan import ScenePlan
 from ..terrain_model.scene import Scene, validate_scene
-from ..terrain_model.terrain import decimate, lighting_for, load_terrain, plan_for
+from ..terrain_model.terrain import lighting_for, load_terrain, plan_for
 from . import effects as _effects
 from . import mesh as _mesh
 from .datablocks import PREFIX, is_rtc, remove_unused_rtc_groups, tag
+from .rollback import rollback_on_error
 from .scene_setup import setup_camera, setup_render, setup_sun, setup_world
 
 __all__ = ["BuildResult", "build_scene", "load_scene_terrain", "purge_rtc_orphans",
@@ -52,11 +52,6 @@ TERRAIN_NAME = "RTC Terrain"
 MATERIAL_NAME = "RTC Terrain"
 #: Above this many render-time faces (base quads × 4^levels) a build warns.
 RENDER_FACES_WARN = 64_000_000
-
-#: The bpy.data collections a build can add to (for clean-up after a failure).
-_COLLECTIONS = ("objects", "meshes", "materials", "node_groups", "lights", "cameras", "images",
-                "worlds", "textures")
-
 
 @dataclass
 class BuildResult:
@@ -90,24 +85,8 @@ class BuildResult:
 
 def load_scene_terrain(scene: Scene) -> tuple[Heightmap, float]:
     """The scene's heightmap, decimated as the scene asks, and the RMS error (metres)."""
-    t = scene.terrain
-    full = load_terrain(dataclasses.replace(scene, terrain=dataclasses.replace(t, decimate=1)))
-    return decimate(full, t.decimate)
-
-
-def _ids() -> dict:
-    return {name: {id_.as_pointer() for id_ in getattr(bpy.data, name)} for name in _COLLECTIONS}
-
-
-def _remove_new_ids(before: dict) -> None:
-    """Remove every datablock not in ``before`` (objects first, then their data)."""
-    for name in _COLLECTIONS:
-        coll = getattr(bpy.data, name)
-        for id_ in [i for i in coll if i.as_pointer() not in before[name]]:
-            try:
-                coll.remove(id_)
-            except (ReferenceError, RuntimeError):
-                pass
+    hm = load_terrain(scene)
+    return hm, (hm.decimation.rms_m if hm.decimation is not None else 0.0)
 
 
 def purge_rtc_orphans() -> list[str]:
@@ -132,10 +111,10 @@ def purge_rtc_orphans() -> list[str]:
 def _plan(scene: Scene, hm: Heightmap) -> ScenePlan:
     try:
         return plan_for(scene, hm)
-    except ValueError as exc:        # e.g. "layers[0].enabled: the base layer cannot be disabled"
-        where, _, reason = str(exc).partition(": ")
-        raise SceneValidationError(where if reason else "layers", "", reason or str(exc),
-                                   scene.source_dir) from None
+    except FieldError as exc:        # e.g. layers[0].enabled: the base layer cannot be disabled
+        raise SceneValidationError(exc.field, "", exc.reason, scene.source_dir) from None
+    except ValueError as exc:
+        raise SceneValidationError("layers", "", str(exc), scene.source_dir) from None
 
 
 def _material(plan: ScenePlan, ambient_rgb, material_builder):
@@ -213,8 +192,7 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
 
     # ---- create: bpy ----------------------------------------------------------------
     bpy_scene = bpy_scene if bpy_scene is not None else bpy.context.scene
-    before = _ids()
-    try:
+    with rollback_on_error():
         material = _material(plan, ambient_rgb, material_builder)
         terrain = _mesh.build_terrain_object(
             hm, name=TERRAIN_NAME, collection=None if bpy.data.objects.get(TERRAIN_NAME)
@@ -245,9 +223,6 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
                                  glossy_bounces=1 if fx.water is not None else 0, **kw)
         bpy_scene["rtc_scene_name"] = scene_spec.name
         bpy_scene["rtc_generated"] = True
-    except BaseException:
-        _remove_new_ids(before)
-        raise
     purge_rtc_orphans()
     if not math.isfinite(rms):
         rms = 0.0

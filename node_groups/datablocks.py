@@ -58,6 +58,49 @@ def get_or_create_node_group(name: str) -> bpy.types.ShaderNodeTree:
     return tree
 
 
+class GroupRegistry:
+    """The shared node groups (re)built so far in one build: each is built at most once.
+
+    ``build_terrain_material`` asks for a group at every group node that uses
+    it ("RTC Turbulence 4" once per 4-octave turbulence, "RTC Four Colour" once
+    per layer, …). The first request in a build calls the group's builder,
+    which clears and refills the group in place — so a stale or user-edited
+    group is still refreshed once per build; later requests for the same name
+    get that tree back untouched. A group's name fixes its contents (octave
+    count, mask signature), so one build per name is enough.
+
+    ``builds`` counts the (re)builds per group name (1 each, unless a cached
+    group was deleted in between and had to be built again).
+    """
+
+    def __init__(self):
+        self._trees: dict = {}
+        self.builds: dict[str, int] = {}
+
+    def get(self, name: str, build, *args):
+        """The group ``name``: ``build(*args)`` on its first request, the same tree after."""
+        tree = self._trees.get(name)
+        if tree is not None:
+            try:
+                if bpy.data.node_groups.get(name) == tree:
+                    return tree
+            except ReferenceError:  # removed since it was built
+                pass
+        tree = build(*args)
+        if tree.name != name:
+            raise RuntimeError(f"builder {build.__name__} made {tree.name!r}, not {name!r}")
+        self._trees[name] = tree
+        self.builds[name] = self.builds.get(name, 0) + 1
+        return tree
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._trees
+
+    def names(self) -> list[str]:
+        """The groups built, in the order they were first requested."""
+        return list(self._trees)
+
+
 def get_or_create_material(name: str) -> tuple[bpy.types.Material, bool]:
     """The material ``name`` with a node tree, and whether it was just created."""
     mat = bpy.data.materials.get(name)

@@ -49,6 +49,7 @@ from mathutils import Matrix, Vector
 
 from ..terrain_model.effects import EffectsPlan, HazePlan, SkyPlan, WaterPlan
 from .datablocks import PREFIX, get_or_create_material, is_rtc, link, new_node, rgba, tag
+from .objects import get_or_create_object
 
 __all__ = ["add_sky", "sky_type", "sky_sun_angles", "add_haze_blend", "remove_haze_blend",
            "add_horizon_haze", "HORIZON_NODES",
@@ -264,30 +265,8 @@ def add_haze_blend(material, haze: HazePlan) -> bool:
 # ---------------------------------------------------------------------------
 
 def _effect_object(name: str, bpy_scene):
-    """The RTC mesh object ``name`` (created if missing) with an RTC mesh of the same name."""
-    obj = bpy.data.objects.get(name)
-    if obj is not None and (obj.type != "MESH" or not is_rtc(obj)):
-        from .scene_setup import SetupError
-
-        raise SetupError(f"an object named {name!r} exists and is not RTC's (rename or delete it)")
-    if obj is None:
-        mesh = bpy.data.meshes.get(name)
-        if mesh is None or not is_rtc(mesh) or mesh.users:
-            mesh = bpy.data.meshes.new(name)
-            tag(mesh)
-        obj = bpy.data.objects.new(name, mesh)
-    mesh = obj.data
-    if not is_rtc(mesh) or mesh.users > 1:
-        mesh = bpy.data.meshes.new(name)
-        tag(mesh)
-        obj.data = mesh
-    if mesh.name != name:
-        mesh.name = name
-    tag(obj)
-    tag(mesh)
-    if obj.name not in bpy_scene.collection.all_objects:
-        bpy_scene.collection.objects.link(obj)
-    return obj
+    """The RTC mesh object ``name`` (created if missing; one of RTC's own) in the scene."""
+    return get_or_create_object(name, "MESH", bpy_scene.collection, own_only=True)
 
 
 def _fill_mesh(mesh, verts, faces) -> None:

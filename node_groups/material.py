@@ -40,9 +40,10 @@ space and normalised). :func:`declare_aovs` declares them on a view layer.
 Cycles evaluates AOV dependencies regardless of closure weights.
 
 Rebuilds are idempotent: the same Material and the same groups are refilled
-in place (never ``.001`` copies); RTC nodes are replaced, the user's untagged
-nodes stay, and links between them and RTC nodes are restored where the
-sockets still exist (what could not be restored is logged and listed in the
+in place (never ``.001`` copies), each shared group once per build however
+many group nodes use it (``datablocks.GroupRegistry``); RTC nodes are
+replaced, the user's untagged nodes stay, and links between them and RTC
+nodes are restored where the sockets still exist (what could not be restored is logged and listed in the
 material's ``rtc_rebuild_report`` JSON property). RTC groups left without
 users are removed.
 """
@@ -56,13 +57,16 @@ import bpy
 import numpy as np
 
 from ..terrain_model.plan import SLOT_BUMP, SLOT_CROSSOVER, LayerPlan, ScenePlan
+from .bump import GROUP_NAME as BUMP_GROUP
 from .bump import build_bump_group
-from .datablocks import (PREFIX, feed, get_or_create_material, is_rtc, link, new_node,
-                         remove_unused_rtc_groups, rgba, socket, tag)
+from .datablocks import (PREFIX, GroupRegistry, feed, get_or_create_material, is_rtc, link,
+                         new_node, remove_unused_rtc_groups, rgba, socket, tag)
+from .four_colour import GROUP_NAME as FOUR_COLOUR_GROUP
 from .four_colour import build_four_colour_group
-from .resolve import build_resolve_group, set_resolve_inputs
+from .resolve import build_resolve_group, resolve_group_name, set_resolve_inputs
+from .terrain_inputs import GROUP_NAME as TERRAIN_INPUTS_GROUP
 from .terrain_inputs import build_terrain_inputs_group
-from .turbulence import build_turbulence_group, set_turbulence_inputs
+from .turbulence import build_turbulence_group, set_turbulence_inputs, turbulence_group_name
 
 log = logging.getLogger(__name__)
 
@@ -89,9 +93,11 @@ def aov_node_name(aov: str) -> str:
 
 
 class _Builder:
-    def __init__(self, tree, plan: ScenePlan, ambient_rgb, shading: str, aov_outputs: bool):
+    def __init__(self, tree, plan: ScenePlan, ambient_rgb, shading: str, aov_outputs: bool,
+                 groups: GroupRegistry):
         self.tree = tree
         self.plan = plan
+        self.groups = groups
         self.ambient = np.asarray(ambient_rgb, dtype=_F32).reshape(3)
         self.shading = shading
         self.aovs = aov_outputs
@@ -121,7 +127,7 @@ class _Builder:
         feed(self.tree, target, value)
 
     def turbulence(self, lp: LayerPlan, slot: int, tp, role: str, location):
-        g = build_turbulence_group(tp.octaves)
+        g = self.groups.get(turbulence_group_name(tp.octaves), build_turbulence_group, tp.octaves)
         n = self.group_node(g, layer_node_name(lp.index, role), location)
         link(self.tree, self.inputs.outputs["Position"], n.inputs["Vector"])
         set_turbulence_inputs(n, tp)
@@ -132,8 +138,8 @@ class _Builder:
     # -- parts -----------------------------------------------------------
     def build(self):
         tree = self.tree
-        self.inputs = self.group_node(build_terrain_inputs_group(), f"{PREFIX}Terrain Inputs",
-                                      (_X_INPUTS, 0.0))
+        g = self.groups.get(TERRAIN_INPUTS_GROUP, build_terrain_inputs_group)
+        self.inputs = self.group_node(g, f"{PREFIX}Terrain Inputs", (_X_INPUTS, 0.0))
         ti = self.inputs.outputs
         self.aov("rtc_pos", ti["Position"], "COLOR")
         self.aov("rtc_nrm", ti["Normal"], "COLOR")
@@ -172,8 +178,8 @@ class _Builder:
             rgb = self.node("ShaderNodeRGB", layer_node_name(lp.index, "Colour"), (_X_GROUP, y))
             rgb.outputs[0].default_value = rgba(c[0])
             return rgb.outputs[0]
-        fc = self.group_node(build_four_colour_group(), layer_node_name(lp.index, "Four Colour"),
-                             (_X_GROUP, y))
+        g = self.groups.get(FOUR_COLOUR_GROUP, build_four_colour_group)
+        fc = self.group_node(g, layer_node_name(lp.index, "Four Colour"), (_X_GROUP, y))
         for k in range(4):
             fc.inputs[f"C{k + 1}"].default_value = rgba(c[k])
         for k, tp in enumerate(lp.colour_turbulence):
@@ -196,8 +202,8 @@ class _Builder:
         if lp.bump is not None:
             bt = self.turbulence(lp, SLOT_BUMP, lp.bump.turbulence, "Bump T",
                                  (_X_TURB, y - 350.0))
-            bump = self.group_node(build_bump_group(), layer_node_name(lp.index, "Bump"),
-                                   (_X_GROUP, y - 350.0))
+            g = self.groups.get(BUMP_GROUP, build_bump_group)
+            bump = self.group_node(g, layer_node_name(lp.index, "Bump"), (_X_GROUP, y - 350.0))
             link(tree, bt, bump.inputs["Height"])
             bump.inputs["Size"].default_value = float(lp.bump.distance_m)
             normal = bump.outputs["Normal"]
@@ -247,7 +253,9 @@ class _Builder:
             if lp.crossover is not None:
                 rn = self.turbulence(lp, SLOT_CROSSOVER, lp.crossover, "Cross T",
                                      (_X_TURB, y - 650.0))
-            g = build_resolve_group(lp.mask_terms, rn is not None)
+            has_noise = rn is not None
+            g = self.groups.get(resolve_group_name(lp.mask_terms, has_noise), build_resolve_group,
+                                lp.mask_terms, has_noise)
             res = self.group_node(g, layer_node_name(lp.index, "Resolve"), (_X_GROUP, y - 650.0))
             ti = self.inputs.outputs
             for q in ("Height", "Slope"):
@@ -335,7 +343,8 @@ def _restore_links(tree, saved) -> tuple[list, list]:
 
 def build_terrain_material(plan: ScenePlan, *, name: str = "RTC Terrain",
                            ambient_rgb=(0.0, 0.0, 0.0), shading: str = "lit",
-                           aov_outputs: bool = False) -> bpy.types.Material:
+                           aov_outputs: bool = False,
+                           groups: GroupRegistry | None = None) -> bpy.types.Material:
     """Build (or rebuild in place) the terrain material for ``plan``.
 
     Parameters
@@ -354,6 +363,13 @@ def build_terrain_material(plan: ScenePlan, *, name: str = "RTC Terrain",
     aov_outputs : bool
         Add the Shader AOV outputs described in the module docstring (declare
         them with :func:`declare_aovs`).
+    groups : GroupRegistry, optional
+        The shared node groups already (re)built in this build. Default: a
+        fresh registry, so each group this material uses ("RTC Turbulence 4",
+        "RTC Four Colour", …) is cleared and refilled exactly once per call,
+        however many group nodes use it. Pass one registry to several builds
+        to build each group once across them; its ``builds`` counts the
+        (re)builds per group name.
 
     Returns
     -------
@@ -370,7 +386,8 @@ def build_terrain_material(plan: ScenePlan, *, name: str = "RTC Terrain",
     if created:
         tree.nodes.clear()  # the default Principled BSDF + Material Output
     saved = _remove_rtc_nodes(tree)
-    _Builder(tree, plan, ambient_rgb, shading, bool(aov_outputs)).build()
+    _Builder(tree, plan, ambient_rgb, shading, bool(aov_outputs),
+             GroupRegistry() if groups is None else groups).build()
     restored, lost = _restore_links(tree, saved)
     mat["rtc_rebuild_report"] = json.dumps({"restored": restored, "lost": lost})
     mat["rtc_shading"] = shading

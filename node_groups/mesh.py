@@ -60,6 +60,7 @@ import bpy
 from ..terrain_model.errors import HeightmapError
 from ..terrain_model.heightmap import Heightmap
 from .datablocks import TAG, is_rtc, tag
+from .objects import get_or_create_object
 
 __all__ = ["build_terrain_object", "grid_arrays", "terrain_positions", "write_grid_mesh",
            "SUBDIVISION_MODIFIER", "DISPLACE_MODIFIER", "UV_NAME", "METHODS",
@@ -85,6 +86,7 @@ _SELECTION_ATTRIBUTES = (".select_vert", ".select_edge", ".select_poly")
 # numpy: the grid's arrays
 # ---------------------------------------------------------------------------
 
+
 def terrain_positions(heights: np.ndarray, cell_size_m: float, out: np.ndarray | None = None) -> np.ndarray:
     """Vertex positions, float32 (rows·cols, 3), row-major (vertex = row·cols + col).
 
@@ -106,6 +108,7 @@ def terrain_positions(heights: np.ndarray, cell_size_m: float, out: np.ndarray |
 # operations with long contiguous inner loops, or in row blocks that stay in
 # cache: at 4097² page faults, strided passes and short inner loops cost more
 # than the arithmetic.
+
 
 def _corner_verts(rows: int, cols: int, out: np.ndarray | None = None) -> np.ndarray:
     """int32 (F·4): per quad (r, c) the vertices NW, SW, SE, NE (counter-clockwise from above)."""
@@ -162,11 +165,6 @@ def _corner_edges(rows: int, cols: int, out: np.ndarray | None = None) -> np.nda
     return q.reshape(-1)
 
 
-def _edges(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
-    """(edge vertex pairs int32 (E·2), each corner's edge int32 (F·4))."""
-    return _edge_verts(rows, cols), _corner_edges(rows, cols)
-
-
 def _corner_uvs(rows: int, cols: int, out: np.ndarray | None = None) -> np.ndarray:
     """float32 (F·4·2): u = col/(cols−1) (east), v = 1 − row/(rows−1) (north).
 
@@ -217,6 +215,7 @@ def grid_arrays(heights: np.ndarray, cell_size_m: float) -> dict:
 # ---------------------------------------------------------------------------
 # bpy: writing the mesh
 # ---------------------------------------------------------------------------
+
 
 def _check_shape(heightmap: Heightmap) -> None:
     if heightmap.rows < 2 or heightmap.cols < 2:
@@ -288,6 +287,7 @@ def write_grid_mesh(mesh, heights: np.ndarray, cell_size_m: float, *, arrays: di
 # ---------------------------------------------------------------------------
 # "displace": geometry nodes Grid + heights image
 # ---------------------------------------------------------------------------
+
 
 def displace_names(name: str) -> tuple[str, str]:
     """(node group name, image name) used by ``method="displace"`` for object ``name``."""
@@ -396,6 +396,7 @@ def _remove_displace(obj, name: str) -> None:
 # the object
 # ---------------------------------------------------------------------------
 
+
 def set_subdivision(obj, viewport: int, render: int):
     """Get or add the RTC Subdivision Surface modifier and set every option explicitly."""
     mod = obj.modifiers.get(SUBDIVISION_MODIFIER)
@@ -431,36 +432,11 @@ def _order_modifiers(obj) -> None:
 
 
 def _object_for(name: str, collection):
-    """The existing terrain object ``name`` or a new one (with an empty mesh), and its mesh."""
-    obj = bpy.data.objects.get(name)
-    if obj is not None and obj.type != "MESH":
-        raise HeightmapError(name, f"an object of this name exists and is a {obj.type.lower()}, "
-                             "not a mesh", "rename or delete it, or choose another name")
-    if obj is None:
-        mesh = bpy.data.meshes.new(name)
-        obj = bpy.data.objects.new(name, mesh)
-        (collection or bpy.context.scene.collection).objects.link(obj)
-    elif collection is not None and obj.name not in collection.objects:
-        collection.objects.link(obj)
+    """The terrain object ``name`` (``objects.get_or_create_object``) and its emptied mesh."""
+    obj = get_or_create_object(name, "MESH", collection or bpy.context.scene.collection)
     mesh = obj.data
-    if is_rtc(mesh) and mesh.users == 1:
+    if len(mesh.vertices) or len(mesh.polygons):
         mesh.clear_geometry()          # in place: keeps the datablock and its material slots
-    else:
-        # Not ours (or shared with other objects): give the object a fresh mesh, keep the slots.
-        old = mesh
-        mesh = bpy.data.meshes.new(name)
-        for mat in old.materials:
-            mesh.materials.append(mat)
-        obj.data = mesh
-        if old.users == 0:
-            bpy.data.meshes.remove(old)
-    if mesh.name != name:
-        clash = bpy.data.meshes.get(name)
-        if clash is not None and clash is not mesh and clash.users == 0 and is_rtc(clash):
-            bpy.data.meshes.remove(clash)
-        mesh.name = name
-    tag(mesh)
-    tag(obj)
     return obj, mesh
 
 

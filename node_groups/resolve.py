@@ -41,11 +41,6 @@ LABELS = {"min_height": "Min Height", "max_height": "Max Height", "min_slope": "
           "max_slope": "Max Slope"}
 
 
-def mask_signature(terms, has_noise: bool) -> tuple:
-    """Hashable signature: ((kind, hard), …), has_noise."""
-    return tuple((t.kind, bool(t.hard)) for t in terms), bool(has_noise)
-
-
 def resolve_group_name(terms, has_noise: bool) -> str:
     """Group name for a layer's ``mask_terms`` (see the module docstring)."""
     if not terms:

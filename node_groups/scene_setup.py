@@ -46,12 +46,15 @@ import bpy
 from mathutils import Euler, Matrix, Vector
 
 from ..terrain_model.colour import srgb_to_linear
-from ..terrain_model.errors import RTCError
-from ..terrain_model.heightmap import Heightmap
-from ..terrain_model.terrain import sun_direction, terrain_height_at
+from ..terrain_model.effects import SKY_MEAN_RADIANCE, SkyPlan, sky_background_strength
+from ..terrain_model.heightmap import Heightmap, terrain_height_at
+from ..terrain_model.terrain import sun_direction
+from .datablocks import tag
+from .effects import SKY_MAP_RESOLUTION, add_horizon_haze, add_sky
+from .objects import get_or_create_object
 
+#: ``setup_world`` has a parameter named ``sun_direction``.
 sun_direction_of = sun_direction
-from .datablocks import is_rtc, tag
 
 __all__ = ["setup_camera", "setup_sun", "setup_world", "setup_render", "camera_matrix_local",
            "CAMERA_NAME", "SUN_NAME", "WORLD_NAME", "DIFFUSE_BOUNCES"]
@@ -65,10 +68,6 @@ DIFFUSE_BOUNCES = 1
 CLIP_START_M = 0.01
 
 
-class SetupError(RTCError):
-    """A datablock RTC wants to (re)use is taken by something else."""
-
-
 # ---------------------------------------------------------------------------
 # helpers
 # ---------------------------------------------------------------------------
@@ -79,33 +78,6 @@ def _scene(bpy_scene):
 
 def _terrain_matrix(terrain_object) -> Matrix:
     return terrain_object.matrix_world.copy() if terrain_object is not None else Matrix.Identity(4)
-
-
-def _object_with_data(name: str, kind: str, new_data, bpy_scene):
-    """The object ``name`` of type ``kind`` (its data reused when RTC's), linked into the scene."""
-    obj = bpy.data.objects.get(name)
-    if obj is not None and obj.type != kind:
-        raise SetupError(f"an object named {name!r} exists and is a {obj.type.lower()}, not a "
-                         f"{kind.lower()} (rename or delete it)")
-    if obj is None:
-        data = bpy.data.cameras.get(name) if kind == "CAMERA" else bpy.data.lights.get(name)
-        if data is None or not is_rtc(data) or data.users:
-            data = new_data(name)
-        obj = bpy.data.objects.new(name, data)
-    data = obj.data
-    if not is_rtc(data) or data.users > 1:
-        old = data
-        data = new_data(name)
-        obj.data = data
-        if old.users == 0:
-            (bpy.data.cameras if kind == "CAMERA" else bpy.data.lights).remove(old)
-    if data.name != name:
-        data.name = name
-    tag(obj)
-    tag(data)
-    if obj.name not in bpy_scene.collection.all_objects:
-        bpy_scene.collection.objects.link(obj)
-    return obj
 
 
 # ---------------------------------------------------------------------------
@@ -159,7 +131,7 @@ def setup_camera(scene_spec, heightmap: Heightmap, bpy_scene=None, *, terrain_ob
     """
     bpy_scene = _scene(bpy_scene)
     cam = scene_spec.camera
-    obj = _object_with_data(name, "CAMERA", bpy.data.cameras.new, bpy_scene)
+    obj = get_or_create_object(name, "CAMERA", bpy_scene.collection)
     data = obj.data
     data.type = "PERSP"
     data.lens_unit = "FOV"
@@ -197,7 +169,8 @@ def setup_sun(scene_spec, bpy_scene=None, *, terrain_object=None, heightmap: Hei
     """
     bpy_scene = _scene(bpy_scene)
     s = scene_spec.sun
-    obj = _object_with_data(name, "LIGHT", lambda n: bpy.data.lights.new(n, "SUN"), bpy_scene)
+    obj = get_or_create_object(name, "LIGHT", bpy_scene.collection,
+                               new_data=lambda n: bpy.data.lights.new(n, "SUN"))
     light = obj.data
     if light.type != "SUN":
         light.type = "SUN"
@@ -243,9 +216,6 @@ def setup_world(scene_spec, bpy_scene=None, *, name: str = WORLD_NAME, sun_direc
     haze's radiance (``effects.add_horizon_haze``). The world never has a
     volume (``effects`` explains why).
     """
-    from ..terrain_model.effects import SKY_MEAN_RADIANCE, SkyPlan, sky_background_strength
-    from .effects import SKY_MAP_RESOLUTION, add_horizon_haze, add_sky
-
     bpy_scene = _scene(bpy_scene)
     amb = scene_spec.ambient
     sky_spec = scene_spec.effects.sky

@@ -6,8 +6,7 @@ shader modules (``setting.h``, ``turbulence.h``, ``colour.h``,
 scene (``terrain.rib``). See ``docs/aqsis.md``.
 """
 
-from .export import EXPORT_FILES, add_cli_arguments, export_scene, run_cli
+from .export import EXPORT_FILES, export_scene
 from .rsl_writer import ExportError, rtc_version
 
-__all__ = ["export_scene", "add_cli_arguments", "run_cli", "ExportError", "EXPORT_FILES",
-           "rtc_version"]
+__all__ = ["export_scene", "ExportError", "EXPORT_FILES", "rtc_version"]

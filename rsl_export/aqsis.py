@@ -30,7 +30,8 @@ import subprocess
 import tempfile
 import time
 
-from ..terrain_model.errors import RTCError
+from ..terrain_model.atomic import atomic_output
+from ..terrain_model.errors import PathError
 
 __all__ = ["AqsisTools", "AqsisError", "AqsisRender", "find_aqsis", "HOW_TO_GET",
            "compile_shader", "compile_shaders", "render_rib", "problem_lines"]
@@ -44,23 +45,19 @@ _BAD_COMPILE = re.compile(r"error|warning|unresolved function", re.IGNORECASE)
 _BAD_RENDER = re.compile(r"\b(ERROR|WARNING|CRITICAL|SEVERE)\b")
 
 
-class AqsisError(RTCError):
+class AqsisError(PathError):
     """Aqsis is missing, or a compile or render printed a problem.
 
     ``path`` is the file concerned, ``reason`` what went wrong, ``lines`` the
     tool's offending output lines (at most 20)."""
 
     def __init__(self, path, reason: str, lines=(), fix: str | None = None):
-        self.path = str(path)
-        self.reason = reason
         self.lines = list(lines)[:20]
-        self.fix = fix
-        message = f"{self.path}: {reason}"
-        if self.lines:
-            message += ": " + " | ".join(s.strip() for s in self.lines[:3])
-        if fix:
-            message += f" ({fix})"
-        super().__init__(message)
+        super().__init__(path, reason, fix)
+
+    def _message(self, fix) -> str:
+        shown = (": " + " | ".join(s.strip() for s in self.lines[:3])) if self.lines else ""
+        return f"{self.path}: {self.reason}{shown}" + (f" ({fix})" if fix else "")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,23 +121,23 @@ def compile_shader(tools: AqsisTools, source: pathlib.Path, *, timeout_s: float 
     """``aqsl`` one ``.sl`` next to its includes into ``<stem>.slx``; return the ``.slx``."""
     source = pathlib.Path(source)
     slx = source.with_suffix(".slx")
-    tmp = source.with_name(f".{slx.name}.{os.getpid()}.tmp")
+
+    def error(path, reason, fix):
+        return AqsisError(source, f"{slx.name}: {reason}", fix=fix)
+
     try:
-        proc = subprocess.run([tools.aqsl, f"-I{source.parent}", str(source), "-o", str(tmp)],
-                              capture_output=True, text=True, timeout=timeout_s,
-                              cwd=str(source.parent))
-        out = proc.stdout + proc.stderr
-        bad = problem_lines(out, _BAD_COMPILE)
-        if proc.returncode != 0 or bad or not tmp.is_file() or tmp.stat().st_size == 0:
-            raise AqsisError(source, f"aqsl failed (exit {proc.returncode})",
-                             bad or out.strip().splitlines()[-5:] or ["no .slx was written"])
-        os.replace(tmp, slx)
+        with atomic_output(slx, overwrite=True, error=error) as tmp:
+            proc = subprocess.run([tools.aqsl, f"-I{source.parent}", str(source), "-o", str(tmp)],
+                                  capture_output=True, text=True, timeout=timeout_s,
+                                  cwd=str(source.parent))
+            out = proc.stdout + proc.stderr
+            bad = problem_lines(out, _BAD_COMPILE)
+            if proc.returncode != 0 or bad or not tmp.is_file() or tmp.stat().st_size == 0:
+                raise AqsisError(source, f"aqsl failed (exit {proc.returncode})",
+                                 bad or out.strip().splitlines()[-5:] or ["no .slx was written"])
         return slx
     except subprocess.TimeoutExpired:
         raise AqsisError(source, f"aqsl took longer than {timeout_s:g} s") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def compile_shaders(tools: AqsisTools, folder, names) -> list:

@@ -1,29 +1,25 @@
 """Export a scene as the thesis's RSL modules and a RIB scene for Aqsis 1.8.
 
 :func:`export_scene` is the entry point for the add-on's button and for the
-command line (``rtc.py export-rsl SCENE --out DIR``: the CLI calls
-:func:`add_cli_arguments` and :func:`run_cli`).
+command line (``rtc.py export-rsl SCENE --out DIR``, ``cli/commands.py``).
 
 The folder receives ``setting.h``, ``turbulence.h``, ``colour.h``,
 ``bump_mapping.h``, ``resolve_function.h``, ``terrain_shader.sl``, the effect
 shaders the scene uses (``rtc_haze.sl`` for haze, ``rtc_water.sl`` for water;
 see ``effects.py``) and ``terrain.rib``. They are written into a temporary folder first and moved
-into place only when all are complete, so a failure leaves nothing half
-written.
+into place only when all are complete (``terrain_model.atomic.atomic_folder``), so a failure
+leaves nothing half written.
 """
 
 from __future__ import annotations
 
 import os
 import pathlib
-import shutil
-import sys
-import tempfile
 
 import numpy as np
 
+from ..terrain_model.atomic import atomic_folder
 from ..terrain_model.effects import plan_effects
-from ..terrain_model.errors import RTCError
 from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.scene import Scene, validate_scene
 from ..terrain_model.terrain import decimate as decimate_heightmap
@@ -35,7 +31,7 @@ from .rsl_writer import ExportError, rtc_version, write_shader_modules
 from .noise_bake import NOISE_MODES, bake_resolution, bake_textures, plan_noise_bake, texture_files
 from .world import SKY_FILE, SKY_TEXTURE, SKY_TIFF, sky_imager_sl, write_sky_tiff, write_texture_tiff
 
-__all__ = ["export_scene", "add_cli_arguments", "run_cli", "EXPORT_FILES", "ExportError",
+__all__ = ["export_scene", "EXPORT_FILES", "ExportError",
            "compile_hint", "aov_names"]
 
 #: Every file an export of a scene without effects writes, in this order (effect shaders
@@ -122,8 +118,8 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
     note = ""
     if factor > 1 and heightmap.rows * heightmap.cols <= _RMS_LIMIT:
         # terrain.decimate keeps the same samples; it also measures what dropping them costs
-        _, rms = decimate_heightmap(heightmap, factor)
-        note = f"decimation height RMS error {rms:.4g} m"
+        small, _ = decimate_heightmap(heightmap, factor)
+        note = f"decimation height RMS error {small.decimation.rms_m:.4g} m"
     with open(folder / RIB_FILE, "w", encoding="ascii", newline="\n", buffering=1 << 20) as fh:
         write_rib(fh, scene, heightmap, plan, shader_parameters(plan, symbols), version=version,
                   decimate=factor, decimation_note=note, effects=fx,
@@ -178,11 +174,8 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     out_dir = pathlib.Path(os.fspath(out_dir))
     validate_scene(scene)
     factor = _check_decimate(decimate, out_dir)
-    exists = _check_folder(out_dir, overwrite)
+    _check_folder(out_dir, overwrite)
     hm = _as_heightmap(heightmap, scene)
-    if hm.rows < 2 or hm.cols < 2:
-        raise ExportError(out_dir, f"the heightmap has {hm.cols}×{hm.rows} samples; "
-                          "the RIB patch mesh needs at least 2×2")
     if not all(np.isfinite(hm.heights[r:r + 256]).all() for r in range(0, hm.rows, 256)):
         raise ExportError(out_dir, "the heightmap holds non-finite heights",
                           "fill or reject no-data samples when loading it")
@@ -202,79 +195,12 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
                               "(rows, columns, 3) RGB image")
     names = export_files(fx, sky_image is not None, bake.textures if bake else 0)
     version = rtc_version()
-
-    parent = out_dir.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.rtc-export-",
-                                            dir=out_dir if exists else parent))
-    except OSError as exc:
-        raise ExportError(out_dir, f"cannot create a temporary folder: {exc.strerror or exc}") from None
-    try:
+    with atomic_folder(out_dir, overwrite, error=ExportError) as tmp:
         try:
             _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs, bake)
         except ValueError as exc:
             raise ExportError(out_dir, str(exc)) from None
-        except OSError as exc:
-            raise ExportError(out_dir, f"write failed: {exc.strerror or exc}; nothing was written") from None
-        if not exists:
-            try:
-                os.rename(tmp, out_dir)      # the whole folder appears at once
-                return [out_dir / name for name in names]
-            except OSError:
-                # Someone created the folder meanwhile: check it again, then move file by file.
-                _check_folder(out_dir, overwrite)
-        for name in names:
-            target = out_dir / name
-            if target.is_dir():
-                raise ExportError(target, "is a folder; cannot replace it with an exported file")
-            try:
-                os.replace(tmp / name, target)
-            except OSError as exc:
-                raise ExportError(target, f"cannot move the finished file into place: "
-                                  f"{exc.strerror or exc}") from None
-        return [out_dir / name for name in names]
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-# --------------------------------------------------------------------------
-# Command line
-# --------------------------------------------------------------------------
-
-def add_cli_arguments(parser) -> None:
-    """Add ``scene``, ``--out``, ``--overwrite`` and ``--decimate`` to an argparse parser."""
-    parser.add_argument("scene", help="scene file (.toml)")
-    parser.add_argument("--out", required=True, metavar="DIR",
-                        help="folder for the RSL modules and terrain.rib (created if missing)")
-    parser.add_argument("--overwrite", action="store_true",
-                        help="write into a non-empty folder, replacing the exported files")
-    parser.add_argument("--decimate", type=int, default=None, metavar="N",
-                        help="keep every N-th heightmap sample in the RIB's patch mesh")
-    parser.add_argument("--noise", choices=NOISE_MODES, default="baked",
-                        help="baked (default): the coarse noise octaves as textures of Cycles' "
-                             "noise, so Aqsis shows the Blender picture; procedural: Aqsis's "
-                             "noise() only, as the thesis")
-    parser.add_argument("--render", action="store_true",
-                        help="then compile every shader with aqsl and render terrain.tiff with "
-                             "aqsis (Aqsis 1.8: PATH, or RTC_AQSIS=prefix)")
-
-
-def run_cli(args, stdout=None, stderr=None) -> int:
-    """Run the export for parsed ``args``; print the files; 0 on success, 1 on an RTCError."""
-    from ..terrain_model.scene_io import load_scene
-
-    stdout = stdout or sys.stdout
-    stderr = stderr or sys.stderr
-    try:
-        scene = load_scene(args.scene)
-        files = export_scene(scene, args.out, overwrite=bool(getattr(args, "overwrite", False)),
-                             decimate=getattr(args, "decimate", None),
-                             noise=getattr(args, "noise", "baked"))
-    except RTCError as exc:
-        print(f"error: {exc}", file=stderr)
-        return 1
-    for path in files:
-        print(path, file=stdout)
-    print(f"compile and render:  {compile_hint(files)}", file=stdout)
-    return 0
+        written = sorted(p.name for p in tmp.iterdir())
+        if written != sorted(names):           # a writer left out (or added) a file: a bug
+            raise ExportError(out_dir, f"the export wrote {written}, expected {sorted(names)}")
+    return [out_dir / name for name in names]

@@ -41,7 +41,7 @@ import math
 import numpy as np
 
 from ..terrain_model.colour import srgb_to_linear
-from ..terrain_model.heightmap import Heightmap
+from ..terrain_model.heightmap import Heightmap, terrain_height_at
 from ..terrain_model.plan import ScenePlan
 from ..terrain_model.scene import Scene
 from ..terrain_model.terrain import sun_direction
@@ -52,7 +52,7 @@ from .world import (SHADOW_DEPTH, SHADOW_MAP, SHADOW_RESOLUTION, make_texture_re
                     sun_view)
 
 __all__ = ["RIB_FILE", "IMAGE_FILE", "camera_world_matrix", "world_to_camera_rib",
-           "renderman_fov", "pixel_samples", "rib_string", "control_point_grid", "ground_height",
+           "renderman_fov", "pixel_samples", "rib_string", "control_point_grid",
            "camera_position", "write_rib"]
 
 RIB_FILE = "terrain.rib"
@@ -65,30 +65,10 @@ CLIP_NEAR_M = 0.01
 # Camera
 # --------------------------------------------------------------------------
 
-def ground_height(heightmap: Heightmap, x_m: float, y_m: float) -> float:
-    """``terrain.terrain_height_at`` (bilinear, metres above the lowest sample, clamped to
-    the map) computed from the four samples around (x, y) only — the model's function
-    copies the whole map to float64, which a streaming export of a 4097² map avoids."""
-    h = heightmap.heights
-    rows, cols = h.shape
-    c = x_m / heightmap.cell_size_m + (cols - 1) / 2.0
-    r = (rows - 1) / 2.0 - y_m / heightmap.cell_size_m
-    c = min(max(c, 0.0), cols - 1.0)
-    r = min(max(r, 0.0), rows - 1.0)
-    c0 = min(int(c), cols - 2)
-    r0 = min(int(r), rows - 2)
-    tc, tr = c - c0, r - r0
-    low = heightmap.min_m
-    q = h[r0:r0 + 2, c0:c0 + 2].astype(np.float64) - low
-    top = q[0, 0] * (1 - tc) + q[0, 1] * tc
-    bottom = q[1, 0] * (1 - tc) + q[1, 1] * tc
-    return float(top * (1 - tr) + bottom * tr)
-
-
 def camera_position(scene: Scene, heightmap: Heightmap) -> np.ndarray:
     """Camera location (metres, object/world space): map position + height above terrain."""
     cam = scene.camera
-    ground = ground_height(heightmap, cam.x_m, cam.y_m)
+    ground = terrain_height_at(heightmap, cam.x_m, cam.y_m)
     return np.array([cam.x_m, cam.y_m, ground + cam.height_above_terrain_m], dtype=np.float64)
 
 

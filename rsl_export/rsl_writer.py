@@ -10,7 +10,7 @@ import os
 import pathlib
 import tomllib
 
-from ..terrain_model.errors import RTCError
+from ..terrain_model.errors import PathError
 from ..terrain_model.plan import ScenePlan
 from .modules import MODULE_FILES, SHADER_NAME, layer_symbols, render_modules, shader_parameters
 
@@ -21,30 +21,14 @@ __all__ = ["ExportError", "rtc_version", "write_shader_modules", "MODULE_FILES",
 PACKAGE_ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-class ExportError(RTCError):
-    """The RSL/RIB export cannot be written.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The folder or file concerned.
-    reason : str
-        What is wrong.
-    fix : str, optional
-        What the user can do about it, in the words of the command line / Python API.
-    panel_fix : str, optional
-        The same in the words of the sidebar (:meth:`panel_message`), where they differ.
-    """
+class ExportError(PathError):
+    """The RSL/RIB export cannot be written: ``path``, ``reason``, ``fix`` (in the words of
+    the command line / Python API) and ``panel_fix`` (the same in the sidebar's words, where
+    they differ: :meth:`panel_message`)."""
 
     def __init__(self, path, reason: str, fix: str | None = None, panel_fix: str | None = None):
-        self.path = str(path)
-        self.reason = reason
-        self.fix = fix
         self.panel_fix = panel_fix
-        super().__init__(self._message(fix))
-
-    def _message(self, fix) -> str:
-        return f"{self.path}: {self.reason}" + (f" ({fix})" if fix else "")
+        super().__init__(path, reason, fix)
 
     def panel_message(self) -> str:
         """The message with the sidebar's fix (a checkbox, not a flag) where there is one."""

@@ -55,10 +55,6 @@ def _num(x) -> str:
     return format_float(np.float32(x))
 
 
-def _vec(kind, v) -> str:
-    return f"{kind} (" + ", ".join(_num(c) for c in v) + ")"
-
-
 def sky_imager_sl(scene_name: str, version: str) -> str:
     """The text of ``rtc_sky.sl``."""
     return "\n".join([

@@ -1,5 +1,5 @@
-"""The Blender side of RTC Terrain: UI, operators, scene properties and the batch
-command line (``batch.py``, run through ``rtc.py``).
+"""The Blender side of RTC Terrain: sidebar, operators, scene properties, and the one-call
+RenderMan export (``renderman.py``) the sidebar and the command line (``cli/``) share.
 
 Imports nothing at load time; ``registration`` registers the classes.
 """

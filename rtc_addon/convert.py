@@ -309,11 +309,6 @@ def _load_params(gen_props, kind: str) -> dict:
     return params
 
 
-def generator_params(gen_props) -> dict:
-    """The active kind's parameters as the scene would save them."""
-    return _load_params(gen_props, gen_props.kind)
-
-
 # --------------------------------------------------------------------------
 # Terrain
 # --------------------------------------------------------------------------
@@ -361,11 +356,6 @@ def reset_generator_params(gen_props, kind: str | None = None) -> None:
     kind = kind or gen_props.kind
     with updates_suspended():
         _reset_params(getattr(gen_props, params_attr(kind)), kind)
-
-
-def props_to_terrain(tp) -> TerrainSpec:
-    """The TerrainSpec an RTC_TerrainSettings holds."""
-    return _load_terrain(tp)
 
 
 def _load_terrain(tp) -> TerrainSpec:

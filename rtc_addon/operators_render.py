@@ -10,18 +10,17 @@ succeeded (an existing file is replaced only with Overwrite).
 
 from __future__ import annotations
 
-import os
 import pathlib
 
 import bpy
 from bpy.props import StringProperty
 
-from ..terrain_model.errors import RTCError
+from ..terrain_model.errors import OutputError, RTCError
 from .properties import _BLEND_RELATIVE
 from .operators_terrain import absolute, model_scene, settings
 
-_EXT_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF", ".tiff": "TIFF",
-                ".exr": "OPEN_EXR", ".bmp": "BMP"}
+#: The sidebar's words for "allow replacing the output".
+OVERWRITE_FIX = "tick Overwrite to replace it"
 
 
 def _scene_poll(cls, context, what):
@@ -45,15 +44,13 @@ def build(context, *, samples=None, resolution=None):
     failing build are removed again.
     """
     from ..node_groups.build import build_scene
-    from .operators_terrain import datablock_guard
 
     props = settings(context)
     spec = model_scene(props)
     from ..terrain_model.scene import validate_scene
 
     validate_scene(spec)
-    with datablock_guard():
-        result = build_scene(spec, context.scene, samples=samples, resolution=resolution)
+    result = build_scene(spec, context.scene, samples=samples, resolution=resolution)  # rolls back
     obj = _terrain_of(result)
     if obj is not None:
         props.terrain_object = obj
@@ -98,69 +95,21 @@ class RTC_OT_build_terrain(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def _temp_and_commit():
-    """The CLI's temporary-name and commit helpers (``batch.py``), or local equivalents."""
-    try:
-        from .batch import commit, temp_path
-        return temp_path, commit
-    except ImportError:  # pragma: no cover - batch.py ships with the add-on
-        def temp_path(path):
-            return path.with_name(f".{path.stem}.{os.getpid()}.rtc-tmp{path.suffix}")
-
-        def commit(tmp, path, overwrite):
-            if not tmp.is_file() or tmp.stat().st_size == 0:
-                raise RuntimeError(f"{path}: nothing was written")
-            os.replace(tmp, path)
-        return temp_path, commit
-
-
 def render_to_file(context, path: pathlib.Path, overwrite: bool) -> pathlib.Path:
-    """Render the context scene with Cycles into ``path`` atomically (as ``rtc render`` does).
+    """Render the context scene with Cycles into ``path`` atomically (as ``rtc render`` does:
+    ``node_groups.render_file``), in the format its extension names; creates its folder."""
+    from ..node_groups.render_file import image_format_for
+    from ..node_groups.render_file import render_to_file as render_scene_to_file
 
-    The render goes to a hidden temporary file beside ``path`` (``batch.temp_path``)
-    which is moved over ``path`` only once complete (``batch.commit``); the
-    scene's output settings are put back afterwards.
-    """
-    ext = path.suffix.lower()
-    fmt = _EXT_FORMATS.get(ext)
-    if fmt is None:
-        raise RTCError(f"{path}: unsupported image extension {ext!r} "
-                       f"(use one of {', '.join(sorted(_EXT_FORMATS))})")
+    fmt = image_format_for(path)
     if path.is_dir():
-        raise RTCError(f"{path}: is a folder")
-    if path.exists() and not overwrite:
-        raise RTCError(f"{path}: exists already (tick Overwrite to replace it)")
+        raise OutputError(path, "is a folder", "choose a file name")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise RTCError(f"{path}: cannot create its folder: {exc.strerror or exc}") from None
-    temp_path, commit = _temp_and_commit()
-    tmp = temp_path(path)
-    scene = context.scene
-    r = scene.render
-    saved = (r.filepath, r.use_file_extension, r.image_settings.file_format)
-    try:
-        r.filepath = str(tmp)
-        r.use_file_extension = False
-        r.image_settings.file_format = fmt
-        status = bpy.ops.render.render(write_still=True, scene=scene.name)
-        if "FINISHED" not in status or not tmp.is_file():
-            raise RTCError(f"{path}: the render did not complete ({', '.join(sorted(status))})")
-        try:
-            commit(tmp, path, overwrite)
-        except Exception as exc:  # batch.UsageError / RuntimeError: one message
-            raise RTCError(str(exc)) from None
-    finally:
-        r.filepath, r.use_file_extension = saved[0], saved[1]
-        try:
-            r.image_settings.file_format = saved[2]
-        except TypeError:
-            pass
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
-    return path
+        raise OutputError(path, f"cannot create its folder: {exc.strerror or exc}") from None
+    return render_scene_to_file(context.scene, path, overwrite=overwrite, file_format=fmt,
+                                overwrite_fix=OVERWRITE_FIX)
 
 
 class RTC_OT_render_image(bpy.types.Operator):

@@ -68,34 +68,13 @@ def model_scene(props) -> Scene:
     return scene
 
 
-def _ids(collection):
-    return {x.session_uid for x in collection}
-
-
-class datablock_guard:
-    """Remove objects and meshes created inside the block if it raises."""
-
-    def __enter__(self):
-        self.objects = _ids(bpy.data.objects)
-        self.meshes = _ids(bpy.data.meshes)
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            return False
-        for obj in [o for o in bpy.data.objects if o.session_uid not in self.objects]:
-            bpy.data.objects.remove(obj)
-        for mesh in [m for m in bpy.data.meshes if m.session_uid not in self.meshes]:
-            bpy.data.meshes.remove(mesh)
-        return False
-
-
 def build_mesh(context, heightmap, props, decimation=(1, 0.0)):
     """Build (or refill) the terrain object for ``heightmap`` and select it."""
     from ..node_groups.mesh import build_terrain_object
+    from ..node_groups.rollback import rollback_on_error
 
     t = props.terrain
-    with datablock_guard():
+    with rollback_on_error():
         obj = build_terrain_object(heightmap, name=TERRAIN_NAME, collection=context.scene.collection,
                                    subdivision_viewport=t.subdivision_viewport,
                                    subdivision_render=t.subdivision_render, decimation=decimation)
@@ -107,13 +86,9 @@ def build_mesh(context, heightmap, props, decimation=(1, 0.0)):
 
 
 def _decimate_rms(heightmap) -> tuple:
-    import re
-
-    for note in heightmap.notes:
-        m = re.match(r"decimated by (\d+): height RMS error ([0-9.eE+-]+) m", note)
-        if m:
-            return int(m.group(1)), float(m.group(2))
-    return 1, 0.0
+    """(factor, RMS height error in metres) of the decimation ``heightmap`` went through."""
+    d = heightmap.decimation
+    return (1, 0.0) if d is None else (d.factor, d.rms_m)
 
 
 # --------------------------------------------------------------------------
@@ -228,7 +203,7 @@ class RTC_OT_save_scene(bpy.types.Operator, ExportHelper):
         if path.suffix.lower() != ".toml":
             path = path.with_suffix(".toml")
         if path.exists() and not self.overwrite:
-            self.report({"ERROR"}, f"{path} exists already: tick Overwrite to replace it")
+            self.report({"ERROR"}, f"{path}: already exists (tick Overwrite to replace it)")
             return {"CANCELLED"}
         try:
             scene = model_scene(context.scene.rtc)

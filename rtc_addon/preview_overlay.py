@@ -36,6 +36,7 @@ from ..terrain_model.layers import iter_preorder
 from ..terrain_model.plan import plan_scene
 from ..terrain_model.preview import CoverageCache, coverage_overlay
 from ..terrain_model.reference import grid_points_normals, mask_term
+from .convert import props_to_root
 
 log = logging.getLogger(__name__)
 
@@ -168,8 +169,6 @@ def effective_mask(context, entry=None) -> np.ndarray:
     Layers are previewed as if enabled (so a disabled layer can be placed
     before it is switched on); the index is the layer's pre-order index.
     """
-    from .convert import props_to_root
-
     props = context.scene.rtc
     obj = terrain_object(context)
     if obj is None:
@@ -237,10 +236,6 @@ def _tag_redraw(context):
         for area in win.screen.areas:
             if area.type == "VIEW_3D":
                 area.tag_redraw()
-
-
-def is_on(scene) -> bool:
-    return bool(scene.rtc.coverage_preview)
 
 
 def enable(context) -> None:

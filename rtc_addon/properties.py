@@ -19,7 +19,10 @@ Optional model fields (``None`` there) have a ``use_*`` switch here:
 ``terrain.format = 'AUTO'`` is ``None`` and ``terrain.raw_width = 0`` is ``None``.
 
 Changing a condition, the crossover noise or the selected layer updates the
-live coverage preview (``preview_overlay.py``) while it is on.
+live coverage preview (``preview_overlay.py``) while it is on: through the
+callback ``registration`` sets with :func:`set_settings_changed_callback`
+(the preview reads these properties through ``convert``, so this module does
+not import it).
 """
 
 from __future__ import annotations
@@ -56,13 +59,22 @@ def updates_active() -> bool:
     return _suspended == 0
 
 
+#: Called with the context when a condition, the crossover noise or the selected layer
+#: changes (``registration`` sets it to ``preview_overlay.on_settings_changed``).
+_settings_changed = None
+
+
+def set_settings_changed_callback(func) -> None:
+    """Make ``func(context)`` the callback of :func:`_preview_update` (None: nothing)."""
+    global _settings_changed
+    _settings_changed = func
+
+
 def _preview_update(self, context):
     """A condition (or the selection) changed: refresh the coverage preview if it is on."""
-    if not updates_active():
+    if not updates_active() or _settings_changed is None:
         return
-    from . import preview_overlay
-
-    preview_overlay.on_settings_changed(context)
+    _settings_changed(context)
 
 
 def _noise_update(self, context):

@@ -3,9 +3,10 @@
 Order: property groups (dependencies first), operators, the UIList, panels,
 the file handler — one ``classes`` tuple registered by
 ``bpy.utils.register_classes_factory`` (unregistered in reverse); then
-``bpy.types.Scene.rtc``, the File › Import menu entry, the load handler and a
-keymap entry (Shift+Alt+C in the 3D View: coverage preview), each removed
-again in :func:`unregister`. The keymap is guarded: ``keyconfigs.addon`` is
+``bpy.types.Scene.rtc`` and the properties' coverage-preview callback, the
+File › Import menu entry, the load handler and a keymap entry (Shift+Alt+C
+in the 3D View: coverage preview), each removed again in
+:func:`unregister`. The keymap is guarded: ``keyconfigs.addon`` is
 None in some background sessions. Existing scenes get the model's default
 RTC scene when their settings were never initialised.
 """
@@ -76,6 +77,7 @@ def _load_post(*_args):
 def register():
     _register_classes()
     properties.register_scene_property()
+    properties.set_settings_changed_callback(preview_overlay.on_settings_changed)
     for menu, func in import_menu.menus:
         menu.append(func)
     for handler_list, func in preview_overlay.handlers:
@@ -100,6 +102,7 @@ def unregister():
             menu.remove(func)
         except ValueError:
             pass
+    properties.set_settings_changed_callback(None)
     properties.unregister_scene_property()
     _unregister_classes()
     preview_overlay.clear_cache()

@@ -19,11 +19,6 @@ def linear_to_srgb(c) -> np.ndarray:
     return np.where(c <= 0.0031308, c * 12.92, 1.055 * np.power(c, 1 / 2.4) - 0.055)
 
 
-def srgb8_to_unit(rgb8) -> tuple:
-    """(r, g, b) bytes 0..255 → sRGB floats in [0, 1]."""
-    return tuple(float(v) / 255.0 for v in rgb8)
-
-
 def smoothstep(e0, e1, x) -> np.ndarray:
     """float32 smoothstep as Cycles' Map Range computes it, with a hard step for e1 ≤ e0.
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .colour import srgb_to_linear
-from .heightmap import Heightmap
+from .heightmap import Heightmap, terrain_height_at
 
 __all__ = ["SkyPlan", "HazePlan", "WaterPlan", "EffectsPlan", "plan_effects", "water_level_m",
            "sky_background_strength", "SKY_SUN_IRRADIANCE", "SKY_MEAN_RADIANCE", "WATER_IOR"]
@@ -140,8 +140,6 @@ class EffectsPlan:
 
 
 def _camera_position(scene, heightmap: Heightmap):
-    from .terrain import terrain_height_at
-
     cam = scene.camera
     z = terrain_height_at(heightmap, cam.x_m, cam.y_m) + cam.height_above_terrain_m
     return float(cam.x_m), float(cam.y_m), float(z)

@@ -12,13 +12,13 @@ class RTCError(Exception):
     """Base class of every error this project raises on purpose."""
 
 
-class HeightmapError(RTCError):
-    """A heightmap file could not be read or written.
+class PathError(RTCError):
+    """An error about one file or folder: ``"<path>: <reason> (<fix>)"``.
 
     Parameters
     ----------
     path : str or os.PathLike
-        The file concerned.
+        The file or folder concerned.
     reason : str
         What is wrong, with the value that is wrong.
     fix : str, optional
@@ -29,10 +29,18 @@ class HeightmapError(RTCError):
         self.path = str(path)
         self.reason = reason
         self.fix = fix
-        message = f"{self.path}: {reason}"
-        if fix:
-            message += f" ({fix})"
-        super().__init__(message)
+        super().__init__(self._message(fix))
+
+    def _message(self, fix) -> str:
+        return f"{self.path}: {self.reason}" + (f" ({fix})" if fix else "")
+
+
+class HeightmapError(PathError):
+    """A heightmap file could not be read or written."""
+
+
+class OutputError(PathError):
+    """An output file could not be written (``terrain_model.atomic``)."""
 
 
 class SceneValidationError(RTCError):
@@ -50,12 +58,21 @@ class SceneValidationError(RTCError):
         super().__init__(f"{prefix}{field}: {value!r} {reason}")
 
 
-class SceneFileError(RTCError):
+class SceneFileError(PathError):
     """A scene file is unreadable or is not a scene (syntax, schema version)."""
 
-    def __init__(self, path, reason: str, fix: str | None = None):
-        self.path = str(path)
-        message = f"{self.path}: {reason}"
-        if fix:
-            message += f" ({fix})"
-        super().__init__(message)
+
+class FieldError(ValueError):
+    """A value inside the model is inconsistent at a known place (a layer outline, a plan).
+
+    ``field`` is the dotted path (``layers[2].depth``, ``layers[0].enabled``),
+    ``reason`` what is wrong there; ``str()`` is ``"field: reason"``. A
+    ``ValueError``, not an :class:`RTCError`: the code that knows the scene
+    file turns it into a :class:`SceneValidationError` from these two
+    attributes (``scene_io``, ``node_groups.build``).
+    """
+
+    def __init__(self, field: str, reason: str):
+        self.field = field
+        self.reason = reason
+        super().__init__(f"{field}: {reason}")

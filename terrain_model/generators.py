@@ -60,7 +60,7 @@ import numpy as np
 
 from .errors import RTCError
 from .heightmap import Heightmap
-from .noise import SNOISE3_SCALE, hash3_u32, snoise3, wrap_coordinate
+from .noise import SNOISE3_SCALE, fade, hash3_u32, lerp, snoise3, wrap_coordinate
 
 __all__ = [
     "KINDS",
@@ -228,14 +228,6 @@ def _resolve_params(kind, params):
 # Noise on a separable grid, bit-identical to snoise3
 # --------------------------------------------------------------------------
 
-def _fade(t):
-    return (t * t) * (t * (t * (_F32(6.0) * t - _F32(15.0)) + _F32(10.0)))
-
-
-def _lerp(a, b, t):
-    return a + t * (b - a)
-
-
 def _grad_coeffs(h):
     """Gradient (gx, gy, gz) ∈ {−1, 0, 1}³ of Cycles' ``grad`` for hashes ``h``.
 
@@ -282,9 +274,9 @@ def _snoise3_grid(xs, ys, z) -> np.ndarray:
     fx = (xs - fx0).astype(_F32)
     fy = (ys - fy0).astype(_F32)
     fz = _F32(zf - fz0)
-    u = _fade(fx)[None, :]
-    v = _fade(fy)[:, None]
-    w = _fade(fz)
+    u = fade(fx)[None, :]
+    v = fade(fy)[:, None]
+    w = fade(fz)
     one = _F32(1.0)
     fxs = (fx, (fx - one).astype(_F32))
     fys = (fy[:, None], (fy - one).astype(_F32)[:, None])
@@ -321,10 +313,10 @@ def _snoise3_grid(xs, ys, z) -> np.ndarray:
             rows = yi + j
             c0 = c[0][0][rows] + c[0][1][rows] * fys[j]
             c1 = c[1][0][rows] + c[1][1][rows] * fys[j]
-            xl[j, k] = _lerp(c0, c1, u)
-    y0 = _lerp(xl[0, 0], xl[1, 0], v)
-    y1 = _lerp(xl[0, 1], xl[1, 1], v)
-    return (SNOISE3_SCALE * _lerp(y0, y1, w).astype(_F32)).astype(_F32)
+            xl[j, k] = lerp(c0, c1, u)
+    y0 = lerp(xl[0, 0], xl[1, 0], v)
+    y1 = lerp(xl[0, 1], xl[1, 1], v)
+    return (SNOISE3_SCALE * lerp(y0, y1, w).astype(_F32)).astype(_F32)
 
 
 # --------------------------------------------------------------------------

@@ -1,10 +1,28 @@
-"""The in-memory heightmap: float32 heights in metres plus a description."""
+"""The in-memory heightmap: float32 heights in metres plus a description, and the
+bilinear height lookup on it (:func:`terrain_height_at`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .errors import HeightmapError
+
+
+@dataclass(frozen=True)
+class Decimation:
+    """What :func:`~.terrain.decimate` did to a map (``Heightmap.decimation``)."""
+
+    factor: int
+    """Every ``factor``-th sample was kept in each direction (≥ 2)."""
+    rms_m: float
+    """RMS height error (metres) of bilinearly re-interpolating the kept samples at the
+    original samples they span."""
+    dropped_rows: int = 0
+    """Trailing rows past the last multiple of ``factor`` that were dropped."""
+    dropped_cols: int = 0
+    """Trailing columns dropped likewise."""
 
 
 @dataclass
@@ -30,6 +48,9 @@ class Heightmap:
     notes : list of str
         Human-readable remarks made while loading (e.g. "filled 12 no-data
         samples", "used the first of 3 channels").
+    decimation : Decimation or None
+        Set by :func:`~.terrain.decimate` on the map it returns (factor and
+        RMS height error); None for a map that was not decimated.
     """
 
     heights: np.ndarray
@@ -38,11 +59,16 @@ class Heightmap:
     format: str = ""
     nodata_mask: np.ndarray | None = None
     notes: list[str] = field(default_factory=list)
+    decimation: Decimation | None = None
 
     def __post_init__(self):
         self.heights = np.ascontiguousarray(self.heights, dtype=np.float32)
         if self.heights.ndim != 2:
             raise ValueError(f"heights must be 2-D, got shape {self.heights.shape}")
+        rows, cols = self.heights.shape
+        if rows < 2 or cols < 2:
+            raise HeightmapError(self.source or "the heightmap", f"a {cols}×{rows} map is too "
+                                 "small: a heightmap needs at least 2×2 samples")
 
     @property
     def rows(self) -> int:
@@ -86,16 +112,24 @@ class Heightmap:
     def nodata_count(self) -> int:
         return 0 if self.nodata_mask is None else int(np.count_nonzero(self.nodata_mask))
 
-    def describe(self) -> dict:
-        """A plain-dict description (width, height, cell size, source, min/max, no-data)."""
-        return {
-            "width": self.cols,
-            "height": self.rows,
-            "cell_size_m": self.cell_size_m,
-            "source": self.source,
-            "format": self.format,
-            "min_m": self.min_m,
-            "max_m": self.max_m,
-            "nodata_count": self.nodata_count,
-            "notes": list(self.notes),
-        }
+
+def terrain_height_at(heightmap: Heightmap, x_m: float, y_m: float) -> float:
+    """Bilinear height (metres above the lowest sample) at map-centred (x, y).
+
+    Outside the map the nearest edge is used. Reads only the four samples around
+    the point (plus the map's minimum), so a streaming export of a large map can
+    use it too.
+    """
+    h = heightmap.heights
+    rows, cols = h.shape
+    c = x_m / heightmap.cell_size_m + (cols - 1) / 2.0
+    r = (rows - 1) / 2.0 - y_m / heightmap.cell_size_m
+    c = min(max(c, 0.0), cols - 1.0)
+    r = min(max(r, 0.0), rows - 1.0)
+    c0 = min(int(c), cols - 2)
+    r0 = min(int(r), rows - 2)
+    tc, tr = c - c0, r - r0
+    q = h[r0:r0 + 2, c0:c0 + 2].astype(np.float64) - heightmap.min_m
+    top = q[0, 0] * (1 - tc) + q[0, 1] * tc
+    bottom = q[1, 0] * (1 - tc) + q[1, 1] * tc
+    return float(top * (1 - tr) + bottom * tr)

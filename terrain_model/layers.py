@@ -17,6 +17,8 @@ import copy
 from dataclasses import dataclass, field
 from typing import Iterator
 
+from .errors import FieldError
+
 HEIGHT_UNITS = ("metres", "ratio", "above_water")
 #: Units of the water level (``effects.water.level_unit``): a level cannot be above itself.
 LEVEL_UNITS = ("metres", "ratio")
@@ -177,11 +179,12 @@ def unflatten(items) -> Layer:
 
     The first item must have depth 0 and be the only one at depth 0; each depth
     may exceed the previous one by at most 1. Raises ValueError naming the
-    offending item otherwise.
+    offending item otherwise: a :class:`~.errors.FieldError` whose ``field`` is
+    ``layers`` or ``layers[i].depth``.
     """
     items = list(items)
     if not items:
-        raise ValueError("layers: the list is empty; a scene needs at least the base layer")
+        raise FieldError("layers", "the list is empty; a scene needs at least the base layer")
     stack: list[Layer] = []
     root = None
     for i, (layer, depth) in enumerate(items):
@@ -189,15 +192,16 @@ def unflatten(items) -> Layer:
         layer.children = []
         if i == 0:
             if depth != 0:
-                raise ValueError(f"layers[0].depth: {depth!r} must be 0 (the base layer)")
+                raise FieldError("layers[0].depth", f"{depth!r} must be 0 (the base layer)")
             root = layer
             stack = [layer]
             continue
         if depth < 1:
-            raise ValueError(f"layers[{i}].depth: {depth!r} must be ≥ 1 (only the base layer has depth 0)")
+            raise FieldError(f"layers[{i}].depth",
+                             f"{depth!r} must be ≥ 1 (only the base layer has depth 0)")
         if depth > len(stack):
-            raise ValueError(
-                f"layers[{i}].depth: {depth!r} jumps more than one level below layers[{i - 1}] "
+            raise FieldError(
+                f"layers[{i}].depth", f"{depth!r} jumps more than one level below layers[{i - 1}] "
                 f"(depth {len(stack) - 1})")
         del stack[depth:]
         stack[-1].children.append(layer)

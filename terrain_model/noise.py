@@ -90,11 +90,14 @@ def random_float3_offset(seed: float) -> np.ndarray:
     return (_F32(100.0) + _F32(100.0) * np.array(comps, dtype=_F32)).astype(_F32)
 
 
-def _fade(t):
+def fade(t):
+    """Perlin's quintic fade 6t⁵ − 15t⁴ + 10t³, in Cycles' operation order (float32 in,
+    float32 out, bit for bit as ``snoise3``; ``generators`` uses it too)."""
     return (t * t) * (t * (t * (_F32(6.0) * t - _F32(15.0)) + _F32(10.0)))
 
 
-def _lerp(a, b, t):
+def lerp(a, b, t):
+    """``a + t·(b − a)``, Cycles' ``mix`` order (the one every bit-exact test relies on)."""
     return a + t * (b - a)
 
 
@@ -189,7 +192,7 @@ def _perlin3_chunk(x, y, z, lattice=None):
     n = x.shape[0]
     fx0, fy0, fz0 = np.floor(x), np.floor(y), np.floor(z)
     fx, fy, fz = x - fx0, y - fy0, z - fz0
-    u, v, w = _fade(fx), _fade(fy), _fade(fz)
+    u, v, w = fade(fx), fade(fy), fade(fz)
     one = _F32(1.0)
     offs = ((fx, fx - one), (fy, fy - one), (fz, fz - one))
     keys = [fl.astype(np.int32) for fl in (fx0, fy0, fz0)]
@@ -204,11 +207,11 @@ def _perlin3_chunk(x, y, z, lattice=None):
     for (i, j, k), hi in grads.items():
         corner[i, j, k] = _GX[hi] * offs[0][i] + _GY[hi] * offs[1][j] + _GZ[hi] * offs[2][k]
     # x first (4 lerps), then y (2), then z (1), as the SIMD CPU kernel does.
-    x00 = _lerp(corner[0, 0, 0], corner[1, 0, 0], u)
-    x10 = _lerp(corner[0, 1, 0], corner[1, 1, 0], u)
-    x01 = _lerp(corner[0, 0, 1], corner[1, 0, 1], u)
-    x11 = _lerp(corner[0, 1, 1], corner[1, 1, 1], u)
-    return _lerp(_lerp(x00, x10, v), _lerp(x01, x11, v), w)
+    x00 = lerp(corner[0, 0, 0], corner[1, 0, 0], u)
+    x10 = lerp(corner[0, 1, 0], corner[1, 1, 0], u)
+    x01 = lerp(corner[0, 0, 1], corner[1, 0, 1], u)
+    x11 = lerp(corner[0, 1, 1], corner[1, 1, 1], u)
+    return lerp(lerp(x00, x10, v), lerp(x01, x11, v), w)
 
 
 _POOL = None
@@ -320,8 +323,8 @@ def noise_texture_fac(vector, scale=5.0, detail=2.0, roughness=0.5, lacunarity=2
         if normalize:
             a = half * total / maxamp + half
             b = half * total2 / (maxamp + amp) + half
-            return _lerp(a, b, rmd).astype(_F32)
-        return _lerp(total, total2, rmd).astype(_F32)
+            return lerp(a, b, rmd).astype(_F32)
+        return lerp(total, total2, rmd).astype(_F32)
     if normalize:
         return (half * total / maxamp + half).astype(_F32)
     return total

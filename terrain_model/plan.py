@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .colour import srgb_to_linear
+from .errors import FieldError
 from .layers import Layer, NoiseParams, iter_preorder
 from .noise import hash3_u32
 
@@ -196,9 +197,6 @@ class ScenePlan:
     water_level_m: float = 0.0
     """Metres above the lowest point that ``"above_water"`` heights are measured from."""
 
-    def children_of(self, index: int):
-        return [lp for lp in self.layers if lp.parent == index]
-
 
 def _hardened(lower: float, upper: float, noise_bound: float):
     """float32 band edges; a band too thin for float32 at its magnitude becomes a hard step.
@@ -311,6 +309,7 @@ def plan_scene(root: Layer, height_range_m: float, max_coordinate_m: float = 1.0
     ratio limits then sit at 0 m and become hard steps). ``max_coordinate_m``
     bounds |P| over the terrain (for the octave cap). ``water_level_m`` (metres
     above the lowest point) shifts the edges of ``"above_water"`` height limits.
+    Raises :class:`~.errors.FieldError` (``layers[0].enabled``) when nothing is enabled.
     """
     plans = []
     warnings = []
@@ -328,6 +327,6 @@ def plan_scene(root: Layer, height_range_m: float, max_coordinate_m: float = 1.0
         plans.append(lp)
         warnings.extend(f"layer {lp.name!r}: {w}" for w in lp.warnings)
     if not plans:
-        raise ValueError("layers[0].enabled: the base layer cannot be disabled")
+        raise FieldError("layers[0].enabled", "the base layer cannot be disabled")
     return ScenePlan(tuple(plans), float(height_range_m), float(max_coordinate_m),
                      tuple(dict.fromkeys(warnings)), float(water_level_m))

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import pathlib
 import struct
-import tempfile
 import zlib
 
 import numpy as np
+
+from .atomic import write_bytes
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
@@ -29,20 +29,5 @@ def encode_png(rgb: np.ndarray) -> bytes:
 
 
 def write_png(path, rgb: np.ndarray, overwrite: bool = True) -> pathlib.Path:
-    """Write uint8 RGB to ``path`` via a temp file + rename (never half-written)."""
-    path = pathlib.Path(path)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path}: exists already")
-    data = encode_png(rgb)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    return path
+    """Write uint8 RGB to ``path`` atomically (:mod:`.atomic`: never half-written)."""
+    return write_bytes(path, encode_png(rgb), overwrite=overwrite)

@@ -47,7 +47,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .heightmap import Heightmap
+from .heightmap import Heightmap, terrain_height_at
 from .layers import Layer, NoiseParams, iter_preorder
 from .plan import octave_table
 
@@ -109,8 +109,6 @@ def camera_rays(scene, heightmap: Heightmap, grid=(64, 40)):
     camera is placed as ``scene_setup`` places it (terrain object at the origin,
     unit scale; horizontal FOV).
     """
-    from .terrain import terrain_height_at
-
     cam = scene.camera
     z = terrain_height_at(heightmap, cam.x_m, cam.y_m) + float(cam.height_above_terrain_m)
     origin = np.array([cam.x_m, cam.y_m, z], dtype=np.float64)

@@ -14,15 +14,14 @@ floats in 0..1.
 from __future__ import annotations
 
 import dataclasses
-import os
 import pathlib
-import tempfile
 import tomllib
 import types
 import typing
 
 from . import toml_writer
-from .errors import RTCError, SceneFileError, SceneValidationError
+from .atomic import write_text
+from .errors import FieldError, RTCError, SceneFileError, SceneValidationError
 from .layers import Layer, flatten, unflatten
 from .scene import SCHEMA_VERSION, Scene, validate_scene
 
@@ -146,9 +145,8 @@ def scene_from_dict(data: dict, source: str | None = None) -> Scene:
         items.append((_from_dict(Layer, entry, f"layers[{i}]", source), depth))
     try:
         root = unflatten(items)
-    except ValueError as exc:
-        field, _, rest = str(exc).partition(": ")
-        raise SceneValidationError(field, "", rest, source) from None
+    except FieldError as exc:
+        raise SceneValidationError(exc.field, "", exc.reason, source) from None
     scene = _from_dict(Scene, data, "", source)
     scene.root = root
     try:
@@ -204,23 +202,7 @@ def dumps_scene(scene: Scene) -> str:
 
 def save_scene(scene: Scene, path, overwrite: bool = False) -> pathlib.Path:
     """Write ``scene`` atomically; refuses to replace an existing file unless ``overwrite``."""
-    path = pathlib.Path(path)
-    text = dumps_scene(scene)
-    if path.exists() and not overwrite:
-        raise SceneFileError(path, "exists already", "pass overwrite=True to replace it")
-    folder = path.parent if str(path.parent) else pathlib.Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    return path
+    return write_text(path, dumps_scene(scene), overwrite=overwrite, error=SceneFileError)
 
 
 __all__ = ["load_scene", "save_scene", "loads_scene", "dumps_scene", "scene_from_dict",

@@ -9,10 +9,16 @@ import pathlib
 import numpy as np
 
 from .colour import srgb_to_linear
-from .heightmap import Heightmap
+from .effects import water_level_m
+from .errors import FieldError
+from .heightmap import Decimation, Heightmap, terrain_height_at
+from .layers import iter_preorder
 from .plan import ScenePlan, plan_scene
 from .reference import LightingSetup
 from .scene import Scene, TerrainSpec
+
+__all__ = ["resolve_path", "decimate", "load_terrain", "max_coordinate_m", "plan_for",
+           "sun_direction", "lighting_for", "terrain_height_at"]
 
 
 def resolve_path(spec: TerrainSpec, source_dir: str | None) -> pathlib.Path:
@@ -29,7 +35,9 @@ def decimate(heightmap: Heightmap, factor: int) -> tuple[Heightmap, float]:
     past the last multiple of ``factor`` are dropped (less than one new cell),
     and a note says how many. Returns the smaller map and the RMS height
     error (metres) of bilinearly re-interpolating it at the original samples
-    it spans — what the decimation costs.
+    it spans — what the decimation costs. The smaller map's ``decimation``
+    (:class:`~.heightmap.Decimation`) holds the factor, that error and the
+    dropped rows and columns; its notes say the same for the user.
     """
     if factor <= 1:
         return heightmap, 0.0
@@ -37,7 +45,7 @@ def decimate(heightmap: Heightmap, factor: int) -> tuple[Heightmap, float]:
     rows = np.arange(0, h.shape[0], factor)
     cols = np.arange(0, h.shape[1], factor)
     if len(rows) < 2 or len(cols) < 2:
-        raise ValueError(f"terrain.decimate: {factor} leaves fewer than 2×2 samples of a "
+        raise FieldError("terrain.decimate", f"{factor} leaves fewer than 2×2 samples of a "
                          f"{h.shape[1]}×{h.shape[0]} map")
     small = h[np.ix_(rows, cols)]
     span = h[: rows[-1] + 1, : cols[-1] + 1].astype(np.float64)
@@ -54,12 +62,13 @@ def decimate(heightmap: Heightmap, factor: int) -> tuple[Heightmap, float]:
     approx = top * (1 - tr) + bottom * tr
     rms = float(np.sqrt(np.mean((approx - span) ** 2)))
     notes = heightmap.notes + [f"decimated by {factor}: height RMS error {rms:.4g} m"]
-    dropped = (h.shape[0] - 1 - rows[-1], h.shape[1] - 1 - cols[-1])
+    dropped = (int(h.shape[0] - 1 - rows[-1]), int(h.shape[1] - 1 - cols[-1]))
     if any(dropped):
         notes.append(f"decimation dropped the last {dropped[0]} row(s) and {dropped[1]} column(s)")
     out = Heightmap(small, heightmap.cell_size_m * factor, heightmap.source, heightmap.format,
                     None if heightmap.nodata_mask is None
-                    else heightmap.nodata_mask[np.ix_(rows, cols)], notes)
+                    else heightmap.nodata_mask[np.ix_(rows, cols)], notes,
+                    Decimation(int(factor), rms, *dropped))
     return out, rms
 
 
@@ -96,8 +105,6 @@ def plan_for(scene: Scene, heightmap: Heightmap, **quality) -> ScenePlan:
     (``effects.water``); when the water itself is off the plan warns that they
     refer to an invisible level.
     """
-    from .effects import water_level_m
-
     level = water_level_m(scene, heightmap.range_m)
     plan = plan_scene(scene.root, heightmap.range_m, max_coordinate_m(heightmap),
                       water_level_m=level, **quality)
@@ -113,8 +120,6 @@ def plan_for(scene: Scene, heightmap: Heightmap, **quality) -> ScenePlan:
 
 def _layer_unit(scene: Scene, plan_index: int) -> str | None:
     """Height unit of the ``plan_index``-th *enabled* layer in pre-order."""
-    from .layers import iter_preorder
-
     skipped, k = set(), 0
     for entry in iter_preorder(scene.root):
         if entry.parent in skipped or not entry.layer.enabled:
@@ -139,24 +144,3 @@ def lighting_for(scene: Scene) -> LightingSetup:
     amb_rgb = srgb_to_linear(scene.ambient.colour) * scene.ambient.strength
     return LightingSetup(sun_direction(scene.sun.azimuth_deg, scene.sun.elevation_deg).astype(np.float32),
                          sun_rgb.astype(np.float32), amb_rgb.astype(np.float32))
-
-
-def terrain_height_at(heightmap: Heightmap, x_m: float, y_m: float) -> float:
-    """Bilinear height (metres above the lowest sample) at map-centred (x, y).
-
-    Outside the map the nearest edge is used. Reads only the four samples around
-    the point (plus the map's minimum).
-    """
-    h = heightmap.heights
-    rows, cols = h.shape
-    c = x_m / heightmap.cell_size_m + (cols - 1) / 2.0
-    r = (rows - 1) / 2.0 - y_m / heightmap.cell_size_m
-    c = min(max(c, 0.0), cols - 1.0)
-    r = min(max(r, 0.0), rows - 1.0)
-    c0 = min(int(c), cols - 2)
-    r0 = min(int(r), rows - 2)
-    tc, tr = c - c0, r - r0
-    q = h[r0:r0 + 2, c0:c0 + 2].astype(np.float64) - heightmap.min_m
-    top = q[0, 0] * (1 - tc) + q[0, 1] * tc
-    bottom = q[1, 0] * (1 - tc) + q[1, 1] * tc
-    return float(top * (1 - tr) + bottom * tr)

@@ -54,6 +54,11 @@ class Case:
     lit_black: bool = False
     """The lit render is exactly black on the terrain (Cycles test)."""
 
+    def __post_init__(self):
+        if self.error is not None and not self.message:
+            raise ValueError(f"hard case {self.name!r}: a rejection must name the message it "
+                             "expects (a substring of the project's own error)")
+
 
 def lay(name="L", colours=None, noise=None, bump=None, **cond):
     return L.Layer(name=name, colours=colours or [(0.8, 0.2, 0.1), (0.2, 0.7, 0.1), (0.1, 0.2, 0.9), (0.9, 0.9, 0.2)],
@@ -478,7 +483,7 @@ CASES = [
          notes="one 1000 m sample on a flat 17×17 map, ratio min height 0.5: only the tip is covered"),
     Case("2x2 map", _tiny_2x2, finite,
          notes="the smallest map accepted: everything finite, masks in [0, 1]"),
-    Case("1xN map", _one_by_n, error=ValueError, message="", cycles=False,
+    Case("1xN map", _one_by_n, error=HeightmapError, message="a 50×1 map is too small", cycles=False,
          notes="rejected: a terrain needs at least 2×2 samples"),
     Case("full 16-bit range checkerboard", _full_16bit, finite,
          notes="samples alternate 0 m and 255.996 m (16-bit 0 / 65535): finite, masks in [0, 1]"),
@@ -547,6 +552,7 @@ CASES = [
          notes="ratio band [0, 1): everything but the single highest sample (hard max edge)"),
     Case("empty RAW file", _load_error(b"", ".r16"), error=HeightmapError, message="empty", cycles=False,
          notes="rejected: a 0-byte RAW (HeightmapError: empty)"),
-    Case("1x1 RAW", _load_error(b"\x07", ".raw"), error=HeightmapError, message="", cycles=False,
+    Case("1x1 RAW", _load_error(b"\x07", ".raw"), error=HeightmapError,
+         message="a 1×1 map is too small: a heightmap needs at least 2×2 samples", cycles=False,
          notes="rejected: a 1-byte RAW is not a terrain (HeightmapError)"),
 ]

@@ -39,7 +39,7 @@ never passed on.
 
 Every failure is a :class:`~..errors.HeightmapError` naming the file, the
 reason and, where there is one, the fix. Writers go through
-:func:`.atomic.atomic_output`: a temporary file in the target folder,
+:func:`..atomic.atomic_output`: a temporary file in the target folder,
 renamed over the target only on success, and an existing file is replaced
 only with ``overwrite=True``.
 """
@@ -55,7 +55,7 @@ import numpy as np
 
 from ..errors import HeightmapError
 from ..heightmap import Heightmap
-from .atomic import atomic_output, atomic_write_bytes
+from ..atomic import atomic_output
 from .nodata import fill_nodata
 
 __all__ = [
@@ -64,8 +64,6 @@ __all__ = [
     "load_heightmap",
     "save_heightmap",
     "fill_nodata",
-    "atomic_write_bytes",
-    "atomic_output",
 ]
 
 FORMATS = ("raw8", "raw16", "hgt", "ter", "image")
@@ -309,7 +307,7 @@ def save_heightmap(heightmap, path, *, format=None, bits=None, byte_order="littl
         cell = _positive_finite(p, "cell_size_m", hm.cell_size_m)
 
     try:
-        with atomic_output(p, overwrite=bool(overwrite)) as tmp:
+        with atomic_output(p, overwrite=bool(overwrite), error=HeightmapError) as tmp:
             if fmt in ("raw8", "raw16"):
                 from .raw import write_raw
 

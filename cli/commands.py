@@ -1,0 +1,187 @@
+"""The commands of ``rtc``: ``render``, ``export-rsl``, ``preview``.
+
+Each is a :class:`Command` (name, help, arguments, the function that runs it);
+:data:`COMMANDS` lists them in the order ``rtc --help`` shows. Another
+package adds its own by passing a longer list to :func:`.main.main` (``rtc.py``
+adds the farm's) — nothing registers itself on import.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import re
+import time
+import typing
+
+from .args import OVERWRITE_FIX, PROG, UsageError, output_file, positive_int, resolution
+
+__all__ = ["Command", "COMMANDS", "RENDER", "EXPORT_RSL", "PREVIEW", "say"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Command:
+    """One subcommand: ``run(args) -> exit status`` after ``add_arguments(parser)``.
+
+    ``help`` None leaves it out of ``rtc --help`` (internal commands)."""
+
+    name: str
+    run: typing.Callable
+    add_arguments: typing.Callable
+    help: str | None = None
+    description: str | None = None
+
+
+def say(text: str) -> None:
+    """One progress line on stdout: ``rtc: <text>``."""
+    print(f"{PROG}: {text}", flush=True)
+
+
+# ---------------------------------------------------------------------------
+# render
+# ---------------------------------------------------------------------------
+
+def _render_arguments(p) -> None:
+    p.add_argument("scene", metavar="SCENE.toml", help="scene file")
+    p.add_argument("--out", required=True, metavar="OUT.png", help="output PNG")
+    p.add_argument("--samples", type=positive_int, metavar="N", help="override image.samples")
+    p.add_argument("--res", type=resolution, metavar="WxH", help="override image width/height")
+    p.add_argument("--save-blend", metavar="FILE", help="also save the built scene as a .blend")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+
+
+def run_render(args) -> int:
+    """Build SCENE.toml and render it to an 8-bit sRGB PNG (atomic; ``--save-blend`` too)."""
+    from ..terrain_model.scene_io import load_scene
+
+    out = output_file(args.out, ".png", "--out", args.overwrite)
+    blend = None
+    if args.save_blend:
+        blend = output_file(args.save_blend, ".blend", "--save-blend", args.overwrite)
+        if blend.resolve() == out.resolve():
+            raise UsageError("--save-blend and --out name the same file")
+    scene_spec = load_scene(args.scene)          # RTCError → one line
+
+    from ..node_groups.build import build_scene
+    from ..node_groups.render_file import fresh_scene, render_to_file, save_blend
+    from .progress import RenderProgress
+
+    bpy_scene = fresh_scene()
+    t0 = time.monotonic()
+    result = build_scene(scene_spec, bpy_scene, samples=args.samples, resolution=args.res)
+    hm = result.heightmap
+    r = bpy_scene.render
+    say(f"built {scene_spec.name!r}: terrain {hm.cols}×{hm.rows} at {hm.cell_size_m:g} m, "
+        f"{len(result.plan.layers)} layers, {r.resolution_x}×{r.resolution_y} px, "
+        f"{bpy_scene.cycles.samples} samples ({time.monotonic() - t0:.1f} s)")
+    for w in result.warnings:
+        say(f"warning: {w}")
+    if blend is not None:
+        save_blend(blend, overwrite=args.overwrite, overwrite_fix=OVERWRITE_FIX)
+        say(f"saved {blend}")
+    progress = RenderProgress()
+    render_to_file(bpy_scene, out, overwrite=args.overwrite, around=progress,
+                   on_temp=progress.cleanup_paths.append, overwrite_fix=OVERWRITE_FIX)
+    say(f"wrote {out} ({time.monotonic() - progress.t0:.1f} s render)")
+    return 0
+
+
+RENDER = Command("render", run_render, _render_arguments,
+                 help="build a scene file and render it to a PNG",
+                 description="Build SCENE.toml and render it with Cycles to an 8-bit sRGB PNG.")
+
+
+# ---------------------------------------------------------------------------
+# export-rsl
+# ---------------------------------------------------------------------------
+
+def _export_rsl_arguments(p) -> None:
+    from ..rsl_export.noise_bake import NOISE_MODES
+
+    p.add_argument("scene", metavar="SCENE.toml", help="scene file")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="folder for the RSL modules and terrain.rib (created if missing)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="write into a non-empty folder, replacing the exported files")
+    p.add_argument("--decimate", type=positive_int, default=None, metavar="N",
+                   help="keep every N-th heightmap sample in the RIB's patch mesh")
+    p.add_argument("--noise", choices=NOISE_MODES, default="baked",
+                   help="baked (default): the coarse noise octaves as textures of Cycles' "
+                        "noise, so Aqsis shows the Blender picture; procedural: Aqsis's "
+                        "noise() only, as the thesis")
+    p.add_argument("--render", action="store_true",
+                   help="then compile every shader with aqsl and render terrain.tiff with "
+                        "aqsis (Aqsis 1.8: PATH, or RTC_AQSIS=prefix)")
+
+
+def run_export_rsl(args) -> int:
+    """The RSL/RIB export (refuses a non-empty DIR); with ``--render`` every shader is
+    compiled with aqsl and the RIB rendered with aqsis."""
+    from ..rtc_addon.renderman import compile_hint, export_renderman
+    from ..terrain_model.scene_io import load_scene
+
+    result = export_renderman(load_scene(args.scene), args.out, overwrite=args.overwrite,
+                              decimate=args.decimate, render=args.render, noise=args.noise,
+                              progress=say)
+    if result.image is None:
+        say(f"compile and render: {compile_hint(result.files)}")
+    return 0
+
+
+EXPORT_RSL = Command("export-rsl", run_export_rsl, _export_rsl_arguments,
+                     help="export RSL shader modules and a RIB scene for Aqsis",
+                     description="Write turbulence.h, colour.h, bump_mapping.h, "
+                                 "resolve_function.h, setting.h, terrain_shader.sl, the effect "
+                                 "and sky shaders and terrain.rib into DIR (with --render: "
+                                 "compile them and render with Aqsis).")
+
+
+# ---------------------------------------------------------------------------
+# preview
+# ---------------------------------------------------------------------------
+
+def _preview_arguments(p) -> None:
+    p.add_argument("scene", metavar="SCENE.toml", help="scene file")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+
+
+def _safe_name(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "layer"
+
+
+def run_preview(args) -> int:
+    """Reference render + per-layer coverage PNGs (bpy-free)."""
+    from ..terrain_model import png, preview, reference, terrain
+    from ..terrain_model.scene_io import load_scene
+
+    scene = load_scene(args.scene)
+    hm = terrain.load_terrain(scene)
+    plan = terrain.plan_for(scene, hm)
+    pts, nrm = reference.grid_points_normals(hm.heights, hm.cell_size_m)
+    images = {"reference.png": preview.reference_render(plan, pts, nrm, terrain.lighting_for(scene))}
+    sun = terrain.sun_direction(scene.sun.azimuth_deg, scene.sun.elevation_deg)
+    cache = preview.CoverageCache(pts, nrm)
+    shade = preview.hillshade(nrm, sun)
+    for lp in plan.layers[1:]:
+        images[f"coverage_{lp.index:02d}_{_safe_name(lp.name)}.png"] = preview.coverage_overlay(
+            shade, cache.effective_mask(plan, lp.index))
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    targets = {name: output_file(out / name, ".png", "--out", args.overwrite) for name in images}
+    for name, rgb in images.items():
+        png.write_png(targets[name], rgb, overwrite=True)
+        say(f"wrote {targets[name]}")
+    for w in plan.warnings:
+        say(f"warning: {w}")
+    return 0
+
+
+PREVIEW = Command("preview", run_preview, _preview_arguments,
+                  help="write the numpy reference's top-down render and the coverage preview of "
+                       "every layer (no Cycles)",
+                  description="Write REFERENCE.png (lit, tree-resolved colour, top-down) and one "
+                              "coverage PNG per layer (red = full, orange = crossover band).")
+
+#: The commands of the extension's command line, in ``--help`` order.
+COMMANDS = (RENDER, EXPORT_RSL, PREVIEW)

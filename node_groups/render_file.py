@@ -1,0 +1,92 @@
+"""Render a built scene to an image file, and save a .blend, atomically.
+
+The one implementation the command line (``rtc render``), the sidebar (Render
+Image) and the farm's tasks use: Cycles renders into a hidden temporary file
+beside the target (``terrain_model.atomic``), which is fsync-ed and renamed
+over the target only when the render finished and wrote a non-empty image;
+the scene's output settings are put back afterwards.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import pathlib
+
+import bpy
+
+from ..terrain_model.atomic import OVERWRITE_FIX, atomic_output
+from ..terrain_model.errors import OutputError
+
+__all__ = ["IMAGE_FORMATS", "image_format_for", "fresh_scene", "render_to_file", "save_blend"]
+
+#: Blender's image format for each output extension the sidebar accepts.
+IMAGE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF", ".tiff": "TIFF",
+                 ".exr": "OPEN_EXR", ".bmp": "BMP"}
+
+
+def image_format_for(path, *, error=OutputError) -> str:
+    """Blender's file format for ``path``'s extension, or ``error`` naming the choices."""
+    path = pathlib.Path(path)
+    fmt = IMAGE_FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        raise error(path, f"unsupported image extension {path.suffix.lower()!r}",
+                    f"use one of {', '.join(sorted(IMAGE_FORMATS))}")
+    return fmt
+
+
+def fresh_scene():
+    """Start from empty data (no default cube, camera or light), preferences untouched;
+    returns the new file's scene."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True, load_ui=False)
+    return bpy.context.scene
+
+
+def render_to_file(scene, path, *, overwrite: bool = False, file_format: str | None = None,
+                   around=None, on_temp=None, check=None, error=OutputError,
+                   overwrite_fix: str = OVERWRITE_FIX) -> pathlib.Path:
+    """Render ``scene`` (Cycles, ``write_still``) into ``path`` atomically; returns ``path``.
+
+    ``file_format``: Blender's format name (e.g. ``"PNG"``), or None to keep the scene's
+    image settings. ``around``: a context manager entered just around the render (progress
+    lines). ``on_temp(tmp)``: called with the temporary path before rendering (to remove it
+    from a signal handler). ``check(tmp)``: inspects the finished image and raises if it is
+    wrong. Errors name ``path`` through ``error(path, reason, fix)``.
+    """
+    path = pathlib.Path(path)
+    r = scene.render
+    saved = (r.filepath, r.use_file_extension, r.image_settings.file_format)
+    try:
+        with atomic_output(path, overwrite, error=error, overwrite_fix=overwrite_fix) as tmp:
+            if on_temp is not None:
+                on_temp(tmp)
+            r.filepath = str(tmp)
+            r.use_file_extension = False        # the temporary name keeps the extension
+            if file_format is not None:
+                r.image_settings.file_format = file_format
+            with (around if around is not None else contextlib.nullcontext()):
+                status = bpy.ops.render.render(write_still=True, scene=scene.name)
+            if "FINISHED" not in status:
+                raise error(path, f"the render did not finish ({', '.join(sorted(status))})",
+                            None)
+            if not tmp.is_file() or tmp.stat().st_size == 0:
+                raise error(path, "Cycles wrote no image", None)
+            if check is not None:
+                check(tmp)
+    finally:
+        r.filepath, r.use_file_extension = saved[0], saved[1]
+        try:
+            r.image_settings.file_format = saved[2]
+        except TypeError:
+            pass
+    return path
+
+
+def save_blend(path, *, overwrite: bool = False, error=OutputError,
+               overwrite_fix: str = OVERWRITE_FIX) -> pathlib.Path:
+    """Save a compressed copy of the open file as ``path`` atomically; returns ``path``."""
+    path = pathlib.Path(path)
+    with atomic_output(path, overwrite, error=error, overwrite_fix=overwrite_fix) as tmp:
+        tmp.unlink()      # else Blender keeps the empty placeholder as a ".blend1" backup
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), copy=True, check_existing=False,
+                                    compress=True)
+    return path

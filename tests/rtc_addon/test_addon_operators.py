@@ -1,0 +1,591 @@
+"""Every rtc.* operator driven through bpy.ops with real data: the layer tree
+(against the model's own tree operations), heightmap import (good and bad
+files), generate, build/rebuild, the coverage preview, RSL export and render."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import random
+
+import numpy as np
+import pytest
+
+import bpy
+
+from rtc_terrain.rtc_addon import convert, operators_terrain, preview_overlay
+from rtc_terrain.terrain_model import layers as tree
+from rtc_terrain.terrain_model import scene_io
+from rtc_terrain.terrain_model.heightmap import Heightmap
+from rtc_terrain.terrain_model.heightmap_io import load_heightmap, save_heightmap
+from rtc_terrain.terrain_model.layers import Layer, flatten
+from rtc_terrain.terrain_model.plan import plan_scene
+from rtc_terrain.terrain_model.preview import effective_mask_of
+from rtc_terrain.terrain_model.reference import grid_points_normals
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def listing(props):
+    return [(item.name, item.depth) for item in props.layers]
+
+
+def model_listing(root):
+    return [(layer.name, depth) for layer, depth in flatten(root)]
+
+
+def select(props, name):
+    props.active_layer_index = [item.name for item in props.layers].index(name)
+
+
+def small_generator(props, size=17, kind="perlin"):
+    g = props.terrain.generator
+    g.kind = kind
+    g.width = g.height = size
+    g.relief_m = 20.0
+    props.terrain.subdivision_viewport = 0
+    props.terrain.subdivision_render = 0
+    props.image.width, props.image.height, props.image.samples = 32, 24, 2
+    props.image.denoise = False
+
+
+def datablock_counts():
+    out = {}
+    for name in dir(bpy.data):
+        coll = getattr(bpy.data, name, None)
+        if isinstance(coll, bpy.types.bpy_prop_collection) and name not in ("window_managers",):
+            try:
+                out[name] = len(coll)
+            except TypeError:
+                pass
+    return out
+
+
+# --------------------------------------------------------------------------
+# The layer tree
+# --------------------------------------------------------------------------
+
+
+def test_tree_operators_build_the_expected_list(props):
+    assert listing(props) == [("Base", 0)]
+    assert bpy.ops.rtc.add_child_layer(name="A") == {"FINISHED"}
+    assert listing(props) == [("Base", 0), ("A", 1)] and props.active_layer_index == 1
+    bpy.ops.rtc.add_sibling_layer(name="B")
+    bpy.ops.rtc.add_child_layer(name="B1")
+    assert listing(props) == [("Base", 0), ("A", 1), ("B", 1), ("B1", 2)]
+    assert props.layers[props.active_layer_index].name == "B1"
+
+    select(props, "A")
+    bpy.ops.rtc.move_layer_down()
+    assert listing(props) == [("Base", 0), ("B", 1), ("B1", 2), ("A", 1)]
+    assert props.layers[props.active_layer_index].name == "A"
+    bpy.ops.rtc.move_layer_up()
+    assert listing(props) == [("Base", 0), ("A", 1), ("B", 1), ("B1", 2)]
+
+    select(props, "B")
+    bpy.ops.rtc.indent_layer()
+    assert listing(props) == [("Base", 0), ("A", 1), ("B", 2), ("B1", 3)]
+    assert props.layers[props.active_layer_index].name == "B"
+    bpy.ops.rtc.outdent_layer()
+    assert listing(props) == [("Base", 0), ("A", 1), ("B", 1), ("B1", 2)]
+
+    select(props, "B")
+    bpy.ops.rtc.remove_layer(keep_children=True)
+    assert listing(props) == [("Base", 0), ("A", 1), ("B1", 1)]
+    assert props.layers[props.active_layer_index].name == "B1"
+    bpy.ops.rtc.remove_layer()
+    assert listing(props) == [("Base", 0), ("A", 1)]
+    assert props.layers[props.active_layer_index].name == "A"
+
+
+def test_new_layers_get_unique_names_and_noise_seeds(props):
+    for _ in range(3):
+        props.active_layer_index = 0
+        bpy.ops.rtc.add_child_layer()
+    names = [item.name for item in props.layers]
+    assert names == ["Base", "Layer", "Layer 1", "Layer 2"]
+    seeds = [item.noise_seed for item in props.layers]
+    assert len(set(seeds)) == len(seeds)
+
+
+@pytest.mark.parametrize("op, message", [
+    ("remove_layer", "The base layer cannot be removed"),
+    ("move_layer_up", "The base layer cannot be moved"),
+    ("move_layer_down", "The base layer cannot be moved"),
+    ("indent_layer", "The base layer cannot be indented"),
+    ("outdent_layer", "The base layer cannot be outdented"),
+    ("add_sibling_layer", "The base layer cannot have siblings"),
+])
+def test_poll_refuses_on_the_base_layer_and_says_why(props, op, message):
+    bpy.ops.rtc.add_child_layer(name="A")
+    props.active_layer_index = 0
+    operator = getattr(bpy.ops.rtc, op)
+    assert not operator.poll()
+    with pytest.raises(RuntimeError, match=message):
+        operator()
+    assert listing(props) == [("Base", 0), ("A", 1)]
+
+
+def test_poll_messages_for_siblings_and_selection(props):
+    bpy.ops.rtc.add_child_layer(name="A")
+    with pytest.raises(RuntimeError, match="already the first of its siblings"):
+        bpy.ops.rtc.move_layer_up()
+    with pytest.raises(RuntimeError, match="already the last of its siblings"):
+        bpy.ops.rtc.move_layer_down()
+    with pytest.raises(RuntimeError, match="needs a sibling above"):
+        bpy.ops.rtc.indent_layer()
+    with pytest.raises(RuntimeError, match="already a child of the base layer"):
+        bpy.ops.rtc.outdent_layer()
+    props.active_layer_index = 7
+    with pytest.raises(RuntimeError, match="No layer selected"):
+        bpy.ops.rtc.add_child_layer()
+    props.layers.clear()
+    with pytest.raises(RuntimeError, match="no layers yet"):
+        bpy.ops.rtc.add_child_layer()
+
+
+_OPS = {
+    "add_child_layer": lambda root, path, name: tree.add_child(root, path, Layer(name=name)),
+    "add_sibling_layer": lambda root, path, name: tree.add_sibling(root, path, Layer(name=name)),
+    "remove_layer": lambda root, path, keep: tree.remove(root, path, keep_children=keep),
+    "move_layer_up": lambda root, path, _: tree.move_up(root, path),
+    "move_layer_down": lambda root, path, _: tree.move_down(root, path),
+    "indent_layer": lambda root, path, _: tree.indent(root, path),
+    "outdent_layer": lambda root, path, _: tree.outdent(root, path),
+}
+
+
+def test_random_operator_sequences_match_the_model(props):
+    """Same semantics as the model's tree ops; poll refuses exactly what the model
+    refuses (ValueError) or would do nothing about."""
+    rng = random.Random(1234)
+    root = Layer(name="Base")
+    selected = ()
+    counter = 0
+    for step in range(160):
+        op = rng.choice(list(_OPS))
+        if len(props.layers) > 1 and rng.random() < 0.5:
+            props.active_layer_index = rng.randrange(len(props.layers))
+        selected = tree.path_of_index(root, props.active_layer_index)
+        counter += 1
+        arg = f"L{counter}" if op.startswith("add") else rng.random() < 0.5
+        try:
+            expected_root, expected_path = _OPS[op](root, selected, arg)
+            model_refuses = model_listing(expected_root) == model_listing(root)
+        except ValueError:
+            model_refuses = True
+        operator = getattr(bpy.ops.rtc, op)
+        assert operator.poll() == (not model_refuses), (step, op, listing(props), selected)
+        if model_refuses:
+            continue
+        kwargs = {"name": arg} if op.startswith("add") else (
+            {"keep_children": arg} if op == "remove_layer" else {})
+        assert operator(**kwargs) == {"FINISHED"}
+        root = expected_root
+        assert listing(props) == model_listing(root), (step, op)
+        assert props.active_layer_index == convert.index_of_path(root, expected_path)
+        assert convert.path_of(props, props.active_layer_index) == expected_path
+
+
+def test_tree_ops_keep_layer_settings_and_collapse_state(props):
+    convert.scene_to_props(scene_io.load_scene(ROOT / "scenes" / "default.toml"), props)
+    before = {item.name: convert.item_to_layer(item) for item in props.layers}
+    select(props, "Rock")
+    props.layers[props.active_layer_index].expanded = False
+    bpy.ops.rtc.move_layer_down()        # Rock (with Lichen) below Snow
+    assert listing(props) == [("Soil", 0), ("Grass", 1), ("Snow", 1), ("Rock", 1), ("Lichen", 2)]
+    after = {item.name: convert.item_to_layer(item) for item in props.layers}
+    assert after == before
+    assert props.layers[3].expanded is False
+    # adding a child to a collapsed layer expands it, so the new layer is visible
+    bpy.ops.rtc.add_child_layer(name="Moss")
+    assert props.layers[3].expanded is True
+    assert props.layers[props.active_layer_index].name == "Moss"
+
+
+def test_undo_needs_a_window_undo_stack():
+    """The bpy module runs without an undo stack (``ed.undo`` cannot poll): undo of the
+    tree operators is tested in the real Blender (tests/test_addon_install.py)."""
+    assert not bpy.ops.ed.undo.poll()
+    for cls in (bpy.types.RTC_OT_add_child_layer, bpy.types.RTC_OT_remove_layer,
+                bpy.types.RTC_OT_indent_layer, bpy.types.RTC_OT_import_heightmap,
+                bpy.types.RTC_OT_build_terrain, bpy.types.RTC_OT_load_scene):
+        assert {"REGISTER", "UNDO"} <= set(cls.bl_options), cls
+
+
+# --------------------------------------------------------------------------
+# Import, generate, build
+# --------------------------------------------------------------------------
+
+
+def write_r16(path, rows=17, cols=17):
+    y, x = np.mgrid[0:rows, 0:cols]
+    heights = (x * 3.0 + y * 1.0 + 10.0).astype(np.float32)       # metres, north-up
+    save_heightmap(Heightmap(heights), path)
+    return heights
+
+
+def test_import_heightmap_r16(props, tmp_path):
+    path = tmp_path / "ramp.r16"
+    write_r16(path)
+    objects = len(bpy.data.objects)
+    assert bpy.ops.rtc.import_heightmap(filepath=str(path), flip_ns=True, height_scale=2.0,
+                                        use_cell_size=True, cell_size_m=5.0) == {"FINISHED"}
+    obj = bpy.data.objects[operators_terrain.TERRAIN_NAME]
+    assert len(bpy.data.objects) == objects + 1
+    assert props.terrain_object == obj
+    assert (obj["rtc_rows"], obj["rtc_cols"], obj["rtc_cell_size_m"]) == (17, 17, 5.0)
+    expected = load_heightmap(path, flip_ns=True, height_scale=2.0, cell_size_m=5.0)
+    co = np.empty(17 * 17 * 3, np.float32)
+    obj.data.attributes["position"].data.foreach_get("vector", co)
+    np.testing.assert_allclose(co.reshape(17, 17, 3)[:, :, 2],
+                               expected.heights - expected.heights.min(), atol=1e-5)
+    t = props.terrain
+    assert (t.path, t.use_generator, t.flip_ns, t.height_scale, t.use_cell_size,
+            t.cell_size_m, t.format) == (str(path), False, True, 2.0, True, 5.0, "AUTO")
+    spec = convert.props_to_scene(props).terrain
+    assert spec.path == str(path) and spec.generator is None and spec.cell_size_m == 5.0
+
+
+def test_import_raw_bits_and_width_options(props, tmp_path):
+    heights = np.arange(6 * 4, dtype=np.uint16).reshape(4, 6) * 256
+    path = tmp_path / "wide.raw"
+    heights.astype("<u2").tofile(path)
+    assert bpy.ops.rtc.import_heightmap(filepath=str(path), bits="16", width=6) == {"FINISHED"}
+    obj = props.terrain_object
+    assert (obj["rtc_rows"], obj["rtc_cols"]) == (4, 6)
+    assert obj["rtc_range_m"] == pytest.approx(23.0)
+    assert props.terrain.format == "raw16" and props.terrain.raw_width == 6
+
+
+def test_import_keeps_generator_settings(props, tmp_path):
+    props.terrain.generator.seed = 77
+    path = tmp_path / "ramp.r16"
+    write_r16(path)
+    bpy.ops.rtc.import_heightmap(filepath=str(path))
+    assert props.terrain.generator.seed == 77 and not props.terrain.use_generator
+
+
+@pytest.mark.parametrize("content, name, message", [
+    (b"\x00" * 7, "odd.r16", "odd.r16"),
+    (b"not a png at all", "fake.png", "fake.png"),
+    (b"\x00\x01" * 8, "x.xyz", "unknown heightmap extension"),
+])
+def test_import_bad_file_is_cancelled_cleanly(props, tmp_path, content, name, message):
+    good = tmp_path / "good.r16"
+    write_r16(good)
+    bpy.ops.rtc.import_heightmap(filepath=str(good))
+    terrain_before = convert.props_to_scene(props).terrain
+    bad = tmp_path / name
+    bad.write_bytes(content)
+    counts = datablock_counts()
+    with pytest.raises(RuntimeError) as err:
+        bpy.ops.rtc.import_heightmap(filepath=str(bad))
+    assert message in str(err.value)
+    assert "Traceback" not in str(err.value)
+    assert datablock_counts() == counts
+    assert convert.props_to_scene(props).terrain == terrain_before
+
+
+def test_import_failing_while_building_leaves_nothing(props, tmp_path):
+    """The name is taken by a non-mesh object: the model refuses; nothing half-built remains."""
+    cam = bpy.data.objects.new(operators_terrain.TERRAIN_NAME, bpy.data.cameras.new("c"))
+    bpy.context.scene.collection.objects.link(cam)
+    path = tmp_path / "ramp.r16"
+    write_r16(path)
+    counts = datablock_counts()
+    with pytest.raises(RuntimeError, match="not a mesh"):
+        bpy.ops.rtc.import_heightmap(filepath=str(path))
+    assert datablock_counts() == counts
+    assert props.terrain.path == ""
+
+
+def test_file_handler_and_import_menu(addon):
+    from rtc_terrain.rtc_addon import import_menu
+
+    if hasattr(bpy.types, "FileHandler"):
+        fh = bpy.types.RTC_FH_heightmap
+        assert fh.bl_import_operator == "rtc.import_heightmap"
+        exts = set(fh.bl_file_extensions.split(";"))
+        assert exts == {".raw", ".r8", ".r16", ".hgt", ".ter", ".png", ".tif", ".tiff", ".exr"}
+    draw_funcs = bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize()
+    assert import_menu.menu_func_import in draw_funcs
+    glob = bpy.ops.rtc.import_heightmap.get_rna_type().properties["filter_glob"].default
+    assert glob == "*.raw;*.r8;*.r16;*.hgt;*.ter;*.png;*.tif;*.tiff;*.exr"
+
+
+def test_generate_terrain(props):
+    small_generator(props, 17)
+    assert bpy.ops.rtc.generate_terrain() == {"FINISHED"}
+    obj = props.terrain_object
+    assert obj is not None and len(obj.data.vertices) == 17 * 17
+    assert obj["rtc_range_m"] == pytest.approx(20.0, rel=1e-5)
+    seed = props.terrain.generator.seed
+    bpy.ops.rtc.generate_terrain(new_seed=True)
+    assert props.terrain.generator.seed != seed
+    assert [o.name for o in bpy.data.objects] == [operators_terrain.TERRAIN_NAME]
+
+
+def test_generate_decimated_terrain_records_the_exact_factor_and_rms(props):
+    from rtc_terrain.terrain_model.terrain import decimate, load_terrain
+
+    small_generator(props, 33)
+    props.terrain.decimate = 4
+    assert bpy.ops.rtc.generate_terrain() == {"FINISHED"}
+    obj = props.terrain_object
+    assert len(obj.data.vertices) == 9 * 9
+    scene = operators_terrain.model_scene(props)
+    scene.terrain.path = None
+    scene.terrain.decimate = 1
+    _, rms = decimate(load_terrain(scene), 4)
+    assert rms > 0
+    # the full double, not the 4 digits of the note
+    assert obj["rtc_decimate"] == 4 and obj["rtc_decimate_rms_m"] == rms
+    props.terrain.decimate = 1
+    bpy.ops.rtc.generate_terrain()
+    assert obj["rtc_decimate"] == 1 and obj["rtc_decimate_rms_m"] == 0.0
+
+
+def test_generator_error_is_reported(props):
+    small_generator(props, 17)
+    props.terrain.generator.params_perlin.feature_size_m = 1e-5   # far too small for the map
+    counts = datablock_counts()
+    with pytest.raises(RuntimeError, match="feature_size_m"):
+        bpy.ops.rtc.generate_terrain()
+    assert datablock_counts() == counts
+
+
+def test_build_and_rebuild_leave_no_duplicates(props):
+    from rtc_terrain.node_groups import build
+
+    assert operators_terrain.TERRAIN_NAME == build.TERRAIN_NAME
+    small_generator(props, 17)
+    bpy.ops.rtc.add_child_layer(name="Rock")
+    c = props.layers[1].conditions
+    c.use_min_slope, c.min_slope, c.crossover_slope = True, 20.0, 5.0
+    assert bpy.ops.rtc.build_terrain() == {"FINISHED"}
+    obj = bpy.data.objects[build.TERRAIN_NAME]
+    assert obj.data.materials[0] == bpy.data.materials[build.MATERIAL_NAME]
+    assert props.terrain_object == obj
+    c.min_slope = 25.0
+    props.terrain.generator.seed = 3
+    assert bpy.ops.rtc.build_terrain() == {"FINISHED"}
+    for name in ("objects", "meshes", "materials", "node_groups", "cameras", "lights", "worlds"):
+        names = [x.name for x in getattr(bpy.data, name)]
+        assert not [n for n in names if n[-4:-3] == "." and n[-3:].isdigit()], (name, names)
+    assert bpy.context.scene.camera.name == "RTC Camera"
+
+
+def test_build_rejects_an_invalid_scene(props):
+    small_generator(props, 17)
+    props.layers[0].enabled = False
+    with pytest.raises(RuntimeError, match="layers"):
+        bpy.ops.rtc.build_terrain()
+    assert operators_terrain.TERRAIN_NAME not in bpy.data.objects
+
+
+def test_build_from_a_preset_with_a_relative_dem(props):
+    bpy.ops.rtc.load_scene(filepath=str(ROOT / "scenes" / "ruapehu.toml"))
+    props.terrain.subdivision_render = 0
+    assert bpy.ops.rtc.build_terrain() == {"FINISHED"}
+    obj = props.terrain_object
+    assert (obj["rtc_rows"], obj["rtc_cols"]) == (61, 87)
+
+
+# --------------------------------------------------------------------------
+# Coverage preview
+# --------------------------------------------------------------------------
+
+
+def view3d_shadings():
+    out = []
+    for win in bpy.context.window_manager.windows:
+        for area in win.screen.areas:
+            if area.type == "VIEW_3D":
+                sh = area.spaces.active.shading
+                out.append((sh.type, sh.color_type))
+    return out
+
+
+def coverage_classes(obj):
+    attr = obj.data.color_attributes[preview_overlay.ATTRIBUTE]
+    buf = np.empty(len(attr.data) * 4, np.float32)
+    attr.data.foreach_get("color", buf)
+    rgba = buf.reshape(-1, 4)
+    pal = preview_overlay._palette()
+    d = np.abs(rgba[:, None, :] - pal[None, :, :]).sum(axis=-1)
+    assert np.all(d.min(axis=1) < 1e-6)
+    return d.argmin(axis=1)
+
+
+def test_preview_toggle_shows_and_removes_without_leftovers(props):
+    small_generator(props, 33)
+    bpy.ops.rtc.generate_terrain()
+    obj = props.terrain_object
+    bpy.ops.rtc.add_child_layer(name="High")
+    c = props.layers[1].conditions
+    c.height_unit = "ratio"
+    c.use_min_height, c.min_height, c.crossover_height = True, 0.5, 0.2
+    user_attr = obj.data.color_attributes.new("Col", "BYTE_COLOR", "CORNER")
+    obj.data.color_attributes.active_color = user_attr
+    for win in bpy.context.window_manager.windows:
+        for area in win.screen.areas:
+            if area.type == "VIEW_3D":
+                area.spaces.active.shading.type = "MATERIAL"
+                area.spaces.active.shading.color_type = "OBJECT"
+    shading_before = view3d_shadings()
+    assert shading_before
+    counts = datablock_counts()
+
+    assert bpy.ops.rtc.toggle_coverage_preview() == {"FINISHED"}
+    assert props.coverage_preview
+    attr = obj.data.color_attributes.get(preview_overlay.ATTRIBUTE)
+    assert attr is not None and (attr.domain, attr.data_type) == ("POINT", "FLOAT_COLOR")
+    assert obj.data.color_attributes.active_color.name == preview_overlay.ATTRIBUTE
+    assert set(view3d_shadings()) == {("SOLID", "VERTEX")}
+    classes = coverage_classes(obj)
+    assert set(np.unique(classes)) == {0, 1, 2}          # uncovered, band, full all present
+
+    # a condition change updates the colours at once (update= callback)
+    c.min_height = 0.8
+    assert (coverage_classes(obj) != classes).any()
+    assert (coverage_classes(obj) == 2).sum() < (classes == 2).sum()
+    # selecting the base layer shows full coverage everywhere
+    props.active_layer_index = 0
+    assert set(np.unique(coverage_classes(obj))) == {2}
+
+    assert bpy.ops.rtc.toggle_coverage_preview() == {"FINISHED"}
+    assert not props.coverage_preview
+    assert obj.data.color_attributes.get(preview_overlay.ATTRIBUTE) is None
+    assert obj.data.color_attributes.active_color.name == "Col"
+    assert view3d_shadings() == shading_before
+    assert datablock_counts() == counts
+    assert props.coverage_restore == ""
+
+
+def test_preview_matches_the_model_for_a_child_layer(props):
+    """Colours = the model's effective mask (own × ancestors) classified full/band/none."""
+    bpy.ops.rtc.load_scene(filepath=str(ROOT / "scenes" / "default.toml"))
+    small_generator(props, 65, kind="ridged_multi_perlin")
+    props.terrain.generator.params_ridged_multi_perlin.feature_size_m = 80.0
+    bpy.ops.rtc.generate_terrain()
+    obj = props.terrain_object
+    select(props, "Lichen")
+    bpy.ops.rtc.toggle_coverage_preview()
+    got = coverage_classes(obj)
+
+    co = np.empty(len(obj.data.vertices) * 3, np.float32)
+    obj.data.attributes["position"].data.foreach_get("vector", co)
+    z = co.reshape(65, 65, 3)[:, :, 2]
+    points, normals = grid_points_normals(z, obj["rtc_cell_size_m"])
+    root = convert.strip_ui(convert.props_to_scene(props).root)
+    plan = plan_scene(root, float(z.max() - z.min()),
+                      max(32 * obj["rtc_cell_size_m"], float(z.max() - z.min()), 1.0))
+    index = [lp.name for lp in plan.layers].index("Lichen")
+    eff = effective_mask_of(plan, index, points, normals).reshape(-1)
+    want = (eff > 0).astype(int) + (eff >= 1).astype(int)
+    np.testing.assert_array_equal(got, want)
+    assert (want == 0).any() and (want == 2).any()
+    bpy.ops.rtc.toggle_coverage_preview()
+
+
+def test_preview_survives_a_rebuild_and_save(props, tmp_path):
+    small_generator(props, 17)
+    bpy.ops.rtc.generate_terrain()
+    bpy.ops.rtc.toggle_coverage_preview()
+    bpy.ops.rtc.generate_terrain()          # mesh refilled in place: colours come back
+    obj = props.terrain_object
+    assert obj.data.color_attributes.get(preview_overlay.ATTRIBUTE) is not None
+    restore = json.loads(props.coverage_restore)
+    assert restore["object"] == obj.name
+    blend = tmp_path / "p.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    props = bpy.context.scene.rtc
+    assert props.coverage_preview
+    bpy.ops.rtc.toggle_coverage_preview()
+    assert props.terrain_object.data.color_attributes.get(preview_overlay.ATTRIBUTE) is None
+
+
+def test_preview_poll_without_terrain(props):
+    assert not bpy.ops.rtc.toggle_coverage_preview.poll()
+    with pytest.raises(RuntimeError, match="No terrain object"):
+        bpy.ops.rtc.toggle_coverage_preview()
+
+
+# --------------------------------------------------------------------------
+# Export and render
+# --------------------------------------------------------------------------
+
+
+def test_export_rsl(props, tmp_path):
+    pytest.importorskip("rtc_terrain.rsl_export")
+    small_generator(props, 17)
+    out = tmp_path / "rsl"
+    props.export_dir = str(out)
+    assert bpy.ops.rtc.export_rsl() == {"FINISHED"}
+    files = sorted(p.name for p in out.iterdir())
+    assert "terrain.rib" in files and "terrain_shader.sl" in files
+    with pytest.raises(RuntimeError, match="not empty"):
+        bpy.ops.rtc.export_rsl()
+    props.export_overwrite = True
+    assert bpy.ops.rtc.export_rsl() == {"FINISHED"}
+
+
+def test_export_rsl_says_tick_overwrite_in_the_panel(props, tmp_path):
+    small_generator(props, 17)
+    out = tmp_path / "full"
+    out.mkdir()
+    (out / "keep.txt").write_text("user file")
+    props.export_dir = str(out)
+    with pytest.raises(RuntimeError, match="tick Overwrite") as err:
+        bpy.ops.rtc.export_rsl()
+    assert "--overwrite" not in str(err.value)
+
+
+def test_export_and_render_with_aqsis_from_the_panel(props, tmp_path):
+    from rtc_terrain.rsl_export.aqsis import HOW_TO_GET, find_aqsis
+
+    if find_aqsis() is None:
+        pytest.skip(f"Aqsis is not installed: {HOW_TO_GET}")
+    small_generator(props, 17)
+    props.image.width, props.image.height, props.image.samples = 48, 30, 4
+    props.export_dir = str(tmp_path / "rsl")
+    props.export_render = True
+    assert bpy.ops.rtc.export_rsl() == {"FINISHED"}
+    image = tmp_path / "rsl" / "terrain.tiff"
+    assert image.is_file() and image.stat().st_size > 0
+    assert (tmp_path / "rsl" / "terrain_shader.slx").is_file()
+
+
+def test_export_relative_folder_needs_a_saved_blend(props):
+    props.export_dir = "//rsl/"
+    with pytest.raises(RuntimeError, match="not saved yet"):
+        bpy.ops.rtc.export_rsl()
+
+
+@pytest.mark.render
+def test_render_image_to_file(props, tmp_path):
+    small_generator(props, 17)
+    out = tmp_path / "out" / "terrain.png"
+    props.render_filepath = str(out)
+    assert bpy.ops.rtc.render_image() == {"FINISHED"}
+    assert out.is_file()
+    assert not [p for p in out.parent.iterdir() if p.name != "terrain.png"]   # no temp left
+    img = bpy.data.images.load(str(out))
+    try:
+        assert tuple(img.size) == (32, 24)
+    finally:
+        bpy.data.images.remove(img)
+    props.render_overwrite = False
+    stamp = out.stat().st_mtime_ns
+    with pytest.raises(RuntimeError, match="already exists"):
+        bpy.ops.rtc.render_image()
+    assert out.stat().st_mtime_ns == stamp
+
+
+def test_render_refuses_an_unknown_extension(props, tmp_path):
+    small_generator(props, 17)
+    props.render_filepath = str(tmp_path / "x.gif")
+    with pytest.raises(RuntimeError, match="unsupported image extension"):
+        bpy.ops.rtc.render_image()
