@@ -10,7 +10,7 @@ and — where the socket exists (Blender ≥ 4.5) — Filter Width set explicitl
 frequency/amplitude). Blender flattens groups before Cycles sees the graph, so
 Cycles' three evaluations of the Height sub-graph (at P and two offset points)
 reach through the group boundaries into the Turbulence group and its Texture
-Coordinate source (verified by tests/test_material_vs_reference.py).
+Coordinate source (verified by tests/node_groups/test_material_vs_reference.py).
 
 The Normal input is a hidden-value socket: left unlinked on the group node,
 the inner Bump node gets its implicit default, the shading normal.

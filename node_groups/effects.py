@@ -91,7 +91,7 @@ def sky_sun_angles(direction_world) -> tuple[float, float]:
 
     sun_rotation is the compass azimuth (clockwise from +y, the north of an
     unrotated terrain) — the Sky Texture's convention, verified by rendering
-    (tests/test_effects_cycles.py).
+    (tests/node_groups/test_effects_cycles.py).
     """
     d = Vector(direction_world).normalized()
     elevation = math.asin(max(-1.0, min(1.0, d.z)))

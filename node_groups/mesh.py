@@ -36,7 +36,7 @@ Two ways to build it (``method``):
     "vertices" mesh within 1e-4 m (heights bit-identical, x/y within the
     Grid node's float32 rounding, 1.5e-5 m for a 0.37 m cell); subdivided,
     within a few float32 ulps of the coordinates (1.8e-4 m at ±960 m), as
-    the vertex order differs — see ``tests/test_mesh.py``. Its cost moves from building to every depsgraph
+    the vertex order differs — see ``tests/node_groups/test_mesh.py``. Its cost moves from building to every depsgraph
     evaluation, renders included. Measured on 2 shared CPUs
     (``benchmarks/bench_import.py``: load + build + evaluation, subdivision
     off, medians of 5 fresh processes, three runs): 1025² 0.18–0.26 s

@@ -5,7 +5,7 @@ case is about a loader). ``check(result)`` asserts the *right* answer on the
 numpy reference, not only that nothing crashed; cases whose right answer is a
 clear rejection give ``error`` (the exception type) and ``message`` (a
 substring it must contain). The same cases run through the Cycles node groups
-(tests/test_hard_cases_cycles.py) and the RSL export (tests/test_hard_cases_rsl.py).
+(tests/node_groups/test_hard_cases_cycles.py) and the RSL export (tests/rsl_export/test_hard_cases_rsl.py).
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def lay(name="L", colours=None, noise=None, bump=None, **cond):
 
 
 #: The default base layer's colours: greys, unlike every child's default reds/greens/blues,
-#: so a render shows which layer is on top (tests/test_hard_cases_cycles.py).
+#: so a render shows which layer is on top (tests/node_groups/test_hard_cases_cycles.py).
 BASE_COLOURS = [(0.5, 0.5, 0.5), (0.3, 0.3, 0.3), (0.65, 0.65, 0.65), (0.4, 0.4, 0.4)]
 
 

@@ -4,8 +4,8 @@
     .venv/bin/python tools/hard_cases_doc.py --check  # exit 1 if it is out of date
 
 Each row is a ``Case``: its name, its right answer (``Case.notes``) and which back
-ends check it (tests/test_hard_cases_reference.py, _cycles.py, _rsl.py).
-tests/test_hard_cases_reference.py fails when the file is out of date.
+ends check it (tests/terrain_model/test_hard_cases_reference.py, _cycles.py, _rsl.py).
+tests/terrain_model/test_hard_cases_reference.py fails when the file is out of date.
 """
 
 from __future__ import annotations
@@ -21,14 +21,14 @@ HEADER = """\
 # Hard cases
 
 Numerically nasty inputs and the right answer each one checks, in all three back
-ends: the numpy reference (`tests/test_hard_cases_reference.py`), Cycles
-(`tests/test_hard_cases_cycles.py`: a 16×12 px, 1-sample render through
+ends: the numpy reference (`tests/terrain_model/test_hard_cases_reference.py`), Cycles
+(`tests/node_groups/test_hard_cases_cycles.py`: a 16×12 px, 1-sample render through
 `build_scene`, every pass finite and in [0, 1e4); where the answer is crisp at the
 map's centre, the unlit centre pixel equals the reference) and the RSL/RIB export
-(`tests/test_hard_cases_rsl.py`: parses and checks, no `nan`/`inf`, float32-finite
+(`tests/rsl_export/test_hard_cases_rsl.py`: parses and checks, no `nan`/`inf`, float32-finite
 constants, the patch mesh's size; the shader, evaluated on the grid, finite and
 its masks equal to the reference's) — and the real renderer: Aqsis 1.8.4
-(`tests/test_aqsis_render.py`: every shader compiled by `aqsl`, the scene rendered
+(`tests/rsl_export/test_aqsis_render.py`: every shader compiled by `aqsl`, the scene rendered
 at 32×20 by `aqsis` with no ERROR or WARNING line, the linear colour and every
 layer's mask AOV finite; skipped, saying how to get Aqsis, when it is absent).
 Rejected inputs must fail with the named error (checked through the reference

@@ -5,7 +5,7 @@ Aqsis cannot be installed here; ``rsl_parser`` stands in for ``aqsl`` (a parser 
 checker modelled on aqsl's grammar) and, with its evaluator, for ``aqsis`` (the
 shader run on numpy arrays, with the reference's noise plugged in for RSL noise()).
 
-Regenerate the golden files with ``RTC_REGEN_GOLDEN=1 pytest tests/test_rsl_export.py``.
+Regenerate the golden files with ``RTC_REGEN_GOLDEN=1 pytest tests/rsl_export/test_rsl_export.py``.
 """
 
 from __future__ import annotations
@@ -695,7 +695,7 @@ def test_golden_ruapehu_export(tmp_path):
             diff = [f"{k + 1}: {a!r} != {b!r}" for k, (a, b) in
                     enumerate(zip(got.splitlines(), want.splitlines())) if a != b][:5]
             pytest.fail(f"{f.name} differs from the golden file:\n" + "\n".join(diff)
-                        + "\n(if intended: RTC_REGEN_GOLDEN=1 pytest tests/test_rsl_export.py)")
+                        + "\n(if intended: RTC_REGEN_GOLDEN=1 pytest tests/rsl_export/test_rsl_export.py)")
 
 
 def test_non_empty_folder_is_refused_unless_overwrite(tmp_path):

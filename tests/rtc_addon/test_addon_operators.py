@@ -205,7 +205,7 @@ def test_tree_ops_keep_layer_settings_and_collapse_state(props):
 
 def test_undo_needs_a_window_undo_stack():
     """The bpy module runs without an undo stack (``ed.undo`` cannot poll): undo of the
-    tree operators is tested in the real Blender (tests/test_addon_install.py)."""
+    tree operators is tested in the real Blender (tests/rtc_addon/test_addon_install.py)."""
     assert not bpy.ops.ed.undo.poll()
     for cls in (bpy.types.RTC_OT_add_child_layer, bpy.types.RTC_OT_remove_layer,
                 bpy.types.RTC_OT_indent_layer, bpy.types.RTC_OT_import_heightmap,

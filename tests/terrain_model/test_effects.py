@@ -2,7 +2,7 @@
 heights relative to the water level (plan, reference, RSL), the effects plan, and the
 haze/water shaders — present only when the scene asks for them.
 
-The Cycles side is tests/test_effects_cycles.py.
+The Cycles side is tests/node_groups/test_effects_cycles.py.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Each input must give either a valid result (finite float32 heights, a
 validated scene) or the project's own error with a message — never another
 exception, a NaN or a hang. CI runs a reduced count; the documented full run
-is ``RTC_FUZZ_EXAMPLES=10000 .venv/bin/python -m pytest tests/test_fuzz.py``.
+is ``RTC_FUZZ_EXAMPLES=10000 .venv/bin/python -m pytest tests/terrain_model/test_fuzz.py``.
 """
 
 from __future__ import annotations

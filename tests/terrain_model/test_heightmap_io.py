@@ -908,7 +908,7 @@ def test_fill_nodata_all_missing_and_bad_shape():
 
 
 def test_fill_nodata_near_the_float32_limit_stays_finite():
-    """Regression (found by tests/test_fuzz.py): neighbours near 1.9e38 summed to inf."""
+    """Regression (found by tests/terrain_model/test_fuzz.py): neighbours near 1.9e38 summed to inf."""
     from rtc_terrain.terrain_model.heightmap_io import fill_nodata
 
     h = np.array([[0.0, 0.0], [1.85608549e38, np.inf]], np.float32)
