@@ -35,6 +35,7 @@ from mathutils import Vector
 
 from ..terrain_model.effects import EffectsPlan, plan_effects
 from ..terrain_model.errors import FieldError, SceneValidationError
+from ..terrain_model import dicing, memory
 from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.plan import ScenePlan
 from ..terrain_model.scene import Scene, validate_scene
@@ -45,13 +46,11 @@ from .datablocks import PREFIX, is_rtc, remove_unused_rtc_groups, tag
 from .rollback import rollback_on_error
 from .scene_setup import setup_camera, setup_render, setup_sun, setup_world
 
-__all__ = ["BuildResult", "build_scene", "load_scene_terrain", "purge_rtc_orphans",
+__all__ = ["BuildResult", "build_scene", "load_scene_terrain", "terrain_method", "purge_rtc_orphans",
            "TERRAIN_NAME", "MATERIAL_NAME"]
 
 TERRAIN_NAME = "RTC Terrain"
 MATERIAL_NAME = "RTC Terrain"
-#: Above this many render-time faces (base quads × 4^levels) a build warns.
-RENDER_FACES_WARN = 64_000_000
 
 @dataclass
 class BuildResult:
@@ -81,6 +80,45 @@ class BuildResult:
     def terrain_object(self):
         """Alias of :attr:`terrain`."""
         return self.terrain
+
+
+#: What to lower when a build would not fit, in the scene file's and the sidebar's words.
+_LOWER = {
+    "scene": {"full": 'lower terrain.subdivision_render or set terrain.mesh = "adaptive" (or '
+                      '"auto")',
+              "adaptive": "lower image.width/height or set terrain.decimate"},
+    "panel": {"full": "lower Terrain › Render Subdivision or set Terrain › Mesh to Adaptive "
+                      "(or Auto)",
+              "adaptive": "lower the image size (Render › Resolution) or raise Terrain › "
+                          "Decimate"},
+}
+
+
+def terrain_method(hm: Heightmap, terrain, width_px: int, height_px: int,
+                   method: str | None = None, words: str = "scene", scene: Scene | None = None):
+    """(mesh method, memory estimate, notes) for building ``hm`` as ``terrain`` (a
+    TerrainSpec) asks, rendered at ``width_px × height_px`` (``scene``: its camera, for the
+    adaptive mesh's micropolygons); ``method`` overrides the scene.
+    Raises ``MemoryBudgetError`` (in the scene file's or the sidebar's ``words``) when the
+    build would not fit."""
+    mode = {"vertices": "full", "displace": "full", "adaptive": "adaptive"}.get(method) \
+        or terrain.mesh
+    b = memory.budget()
+    mp = dicing.micropolygons(scene, hm, width_px, height_px) if scene is not None else None
+    est = memory.choose_mesh(mode, hm.rows, hm.cols, terrain.subdivision_render, width_px,
+                             height_px, b, mp)
+    where = "terrain.mesh" if words == "scene" else "Terrain › Mesh"
+    memory.check_fits(est, where, b, lower=_LOWER[words][est.method])
+    notes = []
+    if mode == "auto" and est.method == "adaptive":
+        full = memory.estimate(hm.rows, hm.cols, terrain.subdivision_render, width_px,
+                               height_px, "full", mp)
+        notes.append(f"terrain.mesh: adaptive — the full mesh would need about "
+                     f"{full.describe()}; a coarse mesh displaced by the heights, diced per "
+                     f"pixel, needs about {est.describe()}")
+    if method is None:
+        method = "vertices" if est.method == "full" else "adaptive"
+    return method, est, notes
 
 
 def load_scene_terrain(scene: Scene) -> tuple[Heightmap, float]:
@@ -136,7 +174,7 @@ def _material(plan: ScenePlan, ambient_rgb, material_builder):
 
 
 def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None,
-                resolution: tuple | None = None, method: str = "vertices",
+                resolution: tuple | None = None, method: str | None = None,
                 diffuse_bounces: int | None = None, material_builder=None,
                 heightmap: Heightmap | None = None) -> BuildResult:
     """Build (or rebuild in place) the whole scene; see the module docstring.
@@ -150,8 +188,10 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
         Default: the context scene.
     samples, resolution : optional
         Override the image section (``resolution`` = (width, height) pixels).
-    method : {"vertices", "displace"}
-        Terrain mesh method (``mesh.build_terrain_object``).
+    method : {"vertices", "displace", "adaptive"}, optional
+        Terrain mesh method (``mesh.build_terrain_object``). Default: the scene's
+        ``terrain.mesh`` — "full" = "vertices", "adaptive", or "auto": the full mesh when
+        its estimated memory fits (``terrain_model.memory``), else "adaptive".
     diffuse_bounces : int, optional
         Light path override (``scene_setup.setup_render``; default 1).
     material_builder : callable, optional
@@ -165,8 +205,9 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
     ------
     RTCError (``terrain_model.errors``)
         Bad scene fields (``SceneValidationError``), unreadable or invalid
-        heightmaps (``HeightmapError``), bad generator parameters — raised
-        before anything is created.
+        heightmaps (``HeightmapError``), bad generator parameters, a build that
+        would not fit in memory (``memory.MemoryBudgetError``) — raised before
+        anything is created.
     """
     # ---- read and check: numpy only -------------------------------------------------
     validate_scene(scene_spec, scene_spec.source_dir)
@@ -183,12 +224,9 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
     ambient_rgb = (0.0, 0.0, 0.0) if fx.world_lights else tuple(float(v) for v in lighting.ambient)
     warnings = list(dict.fromkeys([*hm.notes, *plan.warnings]))
     t = scene_spec.terrain
-    render_faces = (hm.rows - 1) * (hm.cols - 1) * 4 ** t.subdivision_render
-    if render_faces > RENDER_FACES_WARN:
-        warnings.append(
-            f"terrain.subdivision_render: {t.subdivision_render} levels on a {hm.cols}×{hm.rows} "
-            f"map make {render_faces / 1e6:.0f} M faces at render time (several GB); "
-            "lower it or set terrain.decimate")
+    width, height = resolution or (scene_spec.image.width, scene_spec.image.height)
+    method, _est, notes = terrain_method(hm, t, width, height, method, scene=scene_spec)
+    warnings += notes
 
     # ---- create: bpy ----------------------------------------------------------------
     bpy_scene = bpy_scene if bpy_scene is not None else bpy.context.scene

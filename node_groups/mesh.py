@@ -57,6 +57,7 @@ import numpy as np
 
 import bpy
 
+from ..terrain_model.dicing import MAX_QUADS, coarse_indices
 from ..terrain_model.errors import HeightmapError
 from ..terrain_model.heightmap import Heightmap
 from .datablocks import TAG, is_rtc, tag
@@ -64,14 +65,15 @@ from .objects import get_or_create_object
 
 __all__ = ["build_terrain_object", "grid_arrays", "terrain_positions", "write_grid_mesh",
            "SUBDIVISION_MODIFIER", "DISPLACE_MODIFIER", "UV_NAME", "METHODS",
-           "displace_names", "set_subdivision", "assign_material"]
+           "displace_names", "height_texture_name", "set_subdivision", "assign_material",
+           "write_coarse_grid"]
 
 #: Name of the modifier RTC manages on the terrain object.
 SUBDIVISION_MODIFIER = "RTC Subdivision"
 DISPLACE_MODIFIER = "RTC Displace"
 SET_MATERIAL_NODE = "RTC Set Material"
 UV_NAME = "UVMap"
-METHODS = ("vertices", "displace")
+METHODS = ("vertices", "displace", "adaptive")
 
 _F32 = np.float32
 _I32 = np.int32
@@ -284,9 +286,42 @@ def write_grid_mesh(mesh, heights: np.ndarray, cell_size_m: float, *, arrays: di
     return mesh
 
 
+def write_coarse_grid(mesh, heights: np.ndarray, cell_size_m: float,
+                      max_quads: int = MAX_QUADS) -> tuple:
+    """Fill an empty ``mesh`` with the coarse grid of ``heights``; returns the (row, column)
+    index arrays it kept. Positions and UVs are the full grid's at those samples."""
+    rows, cols = heights.shape
+    ir, ic = coarse_indices(rows, max_quads), coarse_indices(cols, max_quads)
+    lo = float(np.min(heights))
+    sub = np.ascontiguousarray(heights[np.ix_(ir, ic)], dtype=_F32)
+    write_grid_mesh(mesh, sub, cell_size_m)
+    n = len(ir) * len(ic)
+    co = np.empty((len(ir), len(ic), 3), _F32)
+    co[:, :, 0] = ((ic - (cols - 1) / 2.0) * cell_size_m)[None, :]
+    co[:, :, 1] = (((rows - 1) / 2.0 - ir) * cell_size_m)[:, None]
+    co[:, :, 2] = sub - _F32(lo)
+    mesh.attributes["position"].data.foreach_set("vector", co.reshape(-1))
+    # UVs: the full map's, at the kept samples (per corner, through the corners' vertices)
+    u = (ic / (cols - 1)).astype(_F32)
+    v = (1.0 - ir / (rows - 1)).astype(_F32)
+    uv_vert = np.stack(np.broadcast_arrays(u[None, :], v[:, None]), axis=-1).reshape(n, 2)
+    corner_vert = np.empty(len(mesh.loops), np.int32)
+    mesh.attributes[".corner_vert"].data.foreach_get("value", corner_vert)
+    uv = mesh.uv_layers.active
+    uv.data.foreach_set("uv", uv_vert[corner_vert].reshape(-1))
+    mesh.update()
+    return ir, ic
+
+
+
 # ---------------------------------------------------------------------------
 # "displace": geometry nodes Grid + heights image
 # ---------------------------------------------------------------------------
+
+
+def height_texture_name(name: str) -> str:
+    """The image (a file in the cache) that ``method="adaptive"`` displaces object ``name`` by."""
+    return f"{name} Height Texture"
 
 
 def displace_names(name: str) -> tuple[str, str]:
@@ -415,6 +450,10 @@ def set_subdivision(obj, viewport: int, render: int):
     mod.use_creases = False
     mod.use_custom_normals = False
     mod.show_only_control_edges = True
+    if hasattr(mod, "use_adaptive_subdivision"):        # Blender ≥ 5.0 (adaptive.py turns it on)
+        mod.use_adaptive_subdivision = False
+    elif hasattr(obj.cycles, "use_adaptive_subdivision"):
+        obj.cycles.use_adaptive_subdivision = False
     return mod
 
 
@@ -456,8 +495,8 @@ def build_terrain_object(heightmap: Heightmap, *, name: str = "RTC Terrain", col
         Where a new object is linked (default: the context scene's collection).
     subdivision_viewport, subdivision_render : int
         Catmull–Clark levels of the "RTC Subdivision" modifier (0..6).
-    method : {"vertices", "displace"}
-        How the grid is made (see the module docstring).
+    method : {"vertices", "displace", "adaptive"}
+        How the grid is made (see the module docstring; "adaptive": ``adaptive.py``).
     decimation : (int, float)
         (factor, RMS height error in metres) of a :func:`~..terrain_model.terrain.decimate`
         already applied to ``heightmap``; recorded on the object.
@@ -479,6 +518,12 @@ def build_terrain_object(heightmap: Heightmap, *, name: str = "RTC Terrain", col
     if method == "vertices":
         _remove_displace(obj, name)
         write_grid_mesh(mesh, heights, cell)
+    elif method == "adaptive":
+        from . import adaptive
+
+        _remove_displace(obj, name)
+        write_coarse_grid(mesh, heights, cell)
+        adaptive.heights_image(height_texture_name(name), adaptive.height_texture(heights))
     else:
         rows, cols = heights.shape
         z = np.subtract(heights, heights.min(), dtype=_F32)
@@ -495,7 +540,10 @@ def build_terrain_object(heightmap: Heightmap, *, name: str = "RTC Terrain", col
             mod = obj.modifiers.new(DISPLACE_MODIFIER, "NODES")
         mod.node_group = ng
         mesh.update()
-    set_subdivision(obj, subdivision_viewport, subdivision_render)
+    mod = set_subdivision(obj, subdivision_viewport, subdivision_render)
+    if method == "adaptive":
+        adaptive.set_adaptive_subdivision(obj, obj.users_scene[0] if obj.users_scene
+                                          else bpy.context.scene, mod)
     _order_modifiers(obj)
 
     lo, hi = heightmap.min_m, heightmap.max_m
@@ -547,3 +595,10 @@ def assign_material(obj, material) -> None:
         node = mod.node_group.nodes.get(SET_MATERIAL_NODE)
         if node is not None:
             node.inputs["Material"].default_value = material
+    from . import adaptive
+
+    if obj.get("rtc_method") == "adaptive":
+        image = bpy.data.images.get(height_texture_name(obj.name))
+        adaptive.attach_displacement(material, image, int(obj["rtc_rows"]), int(obj["rtc_cols"]))
+    else:
+        adaptive.detach_displacement(material)

@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from .effects import sky_colour
-from .tiff import write_tiff
+from ..terrain_model.tiff import write_tiff
 from .modules import comment_text
 from .numbers import format_float
 

@@ -68,21 +68,31 @@ def model_scene(props) -> Scene:
     return scene
 
 
-def build_mesh(context, heightmap, props, decimation=(1, 0.0)):
-    """Build (or refill) the terrain object for ``heightmap`` and select it."""
-    from ..node_groups.mesh import build_terrain_object
+def build_mesh(context, heightmap, props, decimation=(1, 0.0)) -> tuple:
+    """Build (or refill) the terrain object for ``heightmap`` and select it: the full mesh, or
+    the adaptive one when Terrain › Mesh says so (Auto: when the full one would not fit in
+    memory). Returns (object, notes for the user); raises RTCError (``MemoryBudgetError`` in
+    the panel's words) before building."""
+    from ..node_groups.build import terrain_method
+    from ..node_groups.mesh import assign_material, build_terrain_object
     from ..node_groups.rollback import rollback_on_error
 
+    spec = model_scene(props)
+    method, _est, notes = terrain_method(heightmap, spec.terrain, spec.image.width,
+                                         spec.image.height, words="panel", scene=spec)
     t = props.terrain
     with rollback_on_error():
         obj = build_terrain_object(heightmap, name=TERRAIN_NAME, collection=context.scene.collection,
                                    subdivision_viewport=t.subdivision_viewport,
-                                   subdivision_render=t.subdivision_render, decimation=decimation)
+                                   subdivision_render=t.subdivision_render, decimation=decimation,
+                                   method=method)
+        if len(obj.data.materials) and obj.data.materials[0] is not None:
+            assign_material(obj, obj.data.materials[0])      # (re)attach or drop displacement
     props.terrain_object = obj
     from . import preview_overlay
 
     preview_overlay.on_terrain_rebuilt(context)
-    return obj
+    return obj, notes
 
 
 def _decimate_rms(heightmap) -> tuple:
@@ -343,12 +353,12 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
         try:
             spec = self.terrain_spec(props)
             heightmap = load_terrain(Scene(terrain=spec))
-            obj = build_mesh(context, heightmap, props, _decimate_rms(heightmap))
+            obj, notes = build_mesh(context, heightmap, props, _decimate_rms(heightmap))
         except RTCError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         store_terrain_spec(props, spec)
-        for note in heightmap.notes:
+        for note in heightmap.notes + notes:
             self.report({"INFO"}, note)
         self.report({"INFO"}, f"Imported {heightmap.cols}×{heightmap.rows} samples from "
                               f"{spec.path} as {obj.name!r}")
@@ -394,14 +404,14 @@ class RTC_OT_generate_terrain(bpy.types.Operator):
             scene.terrain.format = None
             scene.terrain.generator = convert.generator_spec(t.generator)
             heightmap = load_terrain(scene)
-            obj = build_mesh(context, heightmap, props, _decimate_rms(heightmap))
+            obj, notes = build_mesh(context, heightmap, props, _decimate_rms(heightmap))
         except RTCError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         t.path = ""
         t.format = "AUTO"
         t.use_generator = True
-        for note in heightmap.notes:
+        for note in heightmap.notes + notes:
             self.report({"INFO"}, note)
         self.report({"INFO"}, f"Generated {heightmap.cols}×{heightmap.rows} samples "
                               f"({t.generator.kind}, seed {t.generator.seed}) as {obj.name!r}")

@@ -317,6 +317,13 @@ class RTC_TerrainSettings(PropertyGroup):
     subdivision_render: IntProperty(name="Render Subdivision", default=2, min=0, max=6)
     decimate: IntProperty(name="Decimate", description="Keep every n-th sample (1 = all)",
                           default=1, min=1, max=1024, soft_max=16)
+    mesh: EnumProperty(
+        name="Mesh",
+        items=[("auto", "Auto", "The full mesh when it fits in memory, else Adaptive"),
+               ("full", "Full", "One vertex per sample, subdivided (the thesis's surface)"),
+               ("adaptive", "Adaptive", "A coarse mesh displaced by the heights, diced by Cycles "
+                                        "at about a pixel: memory grows with the picture")],
+        default="auto")
 
 
 # --------------------------------------------------------------------------

@@ -170,6 +170,7 @@ class RTC_PT_terrain(_SceneSectionPanel, bpy.types.Panel):
         sub.prop(t, "subdivision_viewport", text="Subdivision")
         sub.prop(t, "subdivision_render", text="Render")
         col.prop(t, "decimate")
+        col.prop(t, "mesh")
         col.prop(props, "terrain_object", text="Object")
 
 

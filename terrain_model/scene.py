@@ -19,6 +19,9 @@ SCHEMA_VERSION = 1
 GENERATOR_KINDS = ("subdivide_displace", "perlin", "ridged_perlin", "multi_perlin",
                    "ridged_multi_perlin")
 NODATA_POLICIES = ("fill", "reject")
+#: How the terrain becomes geometry (``terrain.mesh``): "auto" = the full mesh when it fits in
+#: memory, else "adaptive" (a coarse mesh displaced by the heights, diced by Cycles per pixel).
+MESH_MODES = ("auto", "full", "adaptive")
 
 
 @dataclass
@@ -61,6 +64,11 @@ class TerrainSpec:
     subdivision_render: int = 2
     decimate: int = 1
     """Keep every n-th sample (1 = all)."""
+    mesh: str = "auto"
+    """:data:`MESH_MODES`: "full" = one vertex per sample, Catmull–Clark subdivided;
+    "adaptive" = a coarse mesh displaced by a height texture, diced by Cycles at about a
+    pixel (memory grows with the picture, not the DEM); "auto" = full when its estimated
+    memory fits (``node_groups.memory``), else adaptive."""
 
 
 @dataclass
@@ -335,6 +343,7 @@ def validate_scene(scene: Scene, source: str | None = None) -> Scene:
     check.integer("terrain.subdivision_viewport", t.subdivision_viewport, 0, 6)
     check.integer("terrain.subdivision_render", t.subdivision_render, 0, 6)
     check.integer("terrain.decimate", t.decimate, 1, 1024)
+    check.choice("terrain.mesh", t.mesh, MESH_MODES)
     if t.generator is not None:
         g = t.generator
         check.choice("terrain.generator.kind", g.kind, GENERATOR_KINDS)

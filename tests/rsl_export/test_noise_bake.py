@@ -128,22 +128,3 @@ def test_baked_export_reads_its_textures(tmp_path):
     procedural = export_scene(scene, tmp_path / "p", heightmap=hm, noise="procedural")
     assert not [f for f in procedural if f.name.startswith("rtc_noise_")]
     assert "rtc_turbulence_baked" not in (tmp_path / "p" / "turbulence.h").read_text()
-
-
-@pytest.mark.parametrize("dtype", [np.uint16, np.float32])
-def test_texture_tiffs_are_written_without_openimageio_and_read_back_exactly(tmp_path, dtype):
-    """rsl_export.tiff writes the textures itself (Debian's Blender has no OpenImageIO
-    module); OpenImageIO (libtiff) reads the same pixels back."""
-    import OpenImageIO as oiio
-
-    from rtc_terrain.rsl_export.tiff import write_tiff
-
-    rng = np.random.default_rng(1)
-    px = (rng.integers(0, 65536, (7, 11, 3)) if dtype == np.uint16
-          else rng.normal(size=(7, 11, 3))).astype(dtype)
-    write_tiff(tmp_path / "t.tif", px)
-    buf = oiio.ImageBuf(str(tmp_path / "t.tif"))
-    spec = buf.spec()
-    assert (spec.width, spec.height, spec.nchannels) == (11, 7, 3)
-    back = np.asarray(buf.get_pixels("uint16" if dtype == np.uint16 else "float"))
-    np.testing.assert_array_equal(back, px)

@@ -287,6 +287,34 @@ def test_import_bad_file_is_cancelled_cleanly(props, tmp_path, content, name, me
     assert convert.props_to_scene(props).terrain == terrain_before
 
 
+def test_import_that_would_not_fit_is_an_error_in_the_panels_words(props, tmp_path,
+                                                                    monkeypatch):
+    """Terrain › Mesh = Full on a map whose subdivided mesh would not fit: refused before
+    anything is built, naming the estimate, the memory and the panel fields to change; Auto
+    imports the same map as an adaptive terrain and says so."""
+    path = tmp_path / "ramp.r16"
+    y, x = np.mgrid[0:257, 0:257]
+    save_heightmap(Heightmap((x * 0.3 + y * 0.2 + 10.0).astype(np.float32)), path)
+    props.terrain.subdivision_render = 4
+    props.terrain.mesh = "full"
+    props.image.width, props.image.height = 64, 36
+    monkeypatch.setenv("RTC_MEMORY_AVAILABLE_MB", "300")
+    counts = datablock_counts()
+    with pytest.raises(RuntimeError) as ei:
+        bpy.ops.rtc.import_heightmap(filepath=str(path))
+    msg = str(ei.value)
+    assert "Terrain › Mesh: the build would need about" in msg and "300 MB available" in msg
+    assert "lower Terrain › Render Subdivision or set Terrain › Mesh to Adaptive" in msg
+    assert "terrain.subdivision_render" not in msg                 # not the scene file's words
+    assert datablock_counts() == counts and props.terrain.path == ""
+    props.terrain.mesh = "auto"
+    monkeypatch.setenv("RTC_CACHE", str(tmp_path / "cache"))
+    assert bpy.ops.rtc.import_heightmap(filepath=str(path)) == {"FINISHED"}
+    obj = props.terrain_object
+    assert obj["rtc_method"] == "adaptive" and obj["rtc_rows"] == 257
+    assert len(obj.data.vertices) == 257 * 257                      # k = 1: 256 quads a side
+
+
 def test_import_failing_while_building_leaves_nothing(props, tmp_path):
     """The name is taken by a non-mesh object: the model refuses; nothing half-built remains."""
     cam = bpy.data.objects.new(operators_terrain.TERRAIN_NAME, bpy.data.cameras.new("c"))
