@@ -24,8 +24,11 @@ from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.scene import Scene, validate_scene
 from ..terrain_model.terrain import decimate as decimate_heightmap
 from ..terrain_model.terrain import load_terrain, plan_for
+from .displacement import (HEIGHTS_SL, HEIGHTS_TIFF, displaced_terrain, heights_shader,
+                           write_heights_tiff)
 from .effects import effect_files, render_effect_shaders
-from .modules import AOV_LINEAR, MODULE_FILES, aov_mask_names, layer_symbols, shader_parameters
+from .modules import (AOV_LINEAR, MODULE_FILES, aov_mask_names, comment_text, layer_symbols,
+                      shader_parameters)
 from .rib_writer import RIB_FILE, write_rib
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
 from .noise_bake import NOISE_MODES, bake_resolution, bake_textures, plan_noise_bake, texture_files
@@ -39,10 +42,13 @@ __all__ = ["export_scene", "EXPORT_FILES", "ExportError",
 EXPORT_FILES = MODULE_FILES + (SKY_FILE, RIB_FILE)
 
 
-def export_files(fx, sky_image: bool = False, noise_textures: int = 0) -> tuple:
+def export_files(fx, sky_image: bool = False, noise_textures: int = 0,
+                 displaced: bool = False) -> tuple:
     """The files an export writes for the effects plan ``fx``, in order (``sky_image``: a
-    picture of the sky was given; ``noise_textures``: how many baked-noise textures)."""
-    return MODULE_FILES + (SKY_FILE,) + effect_files(fx) + ((SKY_TIFF,) if sky_image else ()) \
+    picture of the sky was given; ``noise_textures``: how many baked-noise textures;
+    ``displaced``: the terrain is a coarse mesh displaced by the heights)."""
+    return MODULE_FILES + (SKY_FILE,) + effect_files(fx) \
+        + ((HEIGHTS_SL, HEIGHTS_TIFF) if displaced else ()) + ((SKY_TIFF,) if sky_image else ()) \
         + tuple(texture_files(n)[0] for n in range(noise_textures)) + (RIB_FILE,)
 
 #: Up to this many samples the RIB notes the decimation's RMS height error
@@ -101,8 +107,12 @@ def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:
 
 
 def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx,
-               sky_image=None, aovs=False, bake=None) -> None:
+               sky_image=None, aovs=False, bake=None, displaced=None) -> None:
     symbols = layer_symbols(plan)
+    if displaced is not None:
+        write_heights_tiff(folder / HEIGHTS_TIFF, heightmap)
+        with open(folder / HEIGHTS_SL, "w", encoding="ascii", newline="\n") as fh:
+            fh.write(heights_shader(comment_text(scene.name), version))
     write_shader_modules(folder, plan, scene_name=scene.name, version=version, bake=bake)
     if bake is not None:
         for n, pixels in bake_textures(bake, heightmap):
@@ -125,7 +135,8 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
                   decimate=factor, decimation_note=note, effects=fx,
                   skymap=SKY_TEXTURE if sky_image is not None else "",
                   aovs=aov_names(plan) if aovs else (),
-                  textures=[texture_files(n) for n in range(bake.textures if bake else 0)])
+                  textures=[texture_files(n) for n in range(bake.textures if bake else 0)],
+                  displaced=displaced)
 
 
 def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
@@ -193,11 +204,13 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
                 or not np.isfinite(sky_image[..., :3]).all():
             raise ExportError(out_dir, f"the sky picture of shape {sky_image.shape} is not a finite "
                               "(rows, columns, 3) RGB image")
-    names = export_files(fx, sky_image is not None, bake.textures if bake else 0)
+    displaced = displaced_terrain(scene, hm)
+    names = export_files(fx, sky_image is not None, bake.textures if bake else 0,
+                         displaced is not None)
     version = rtc_version()
     with atomic_folder(out_dir, overwrite, error=ExportError) as tmp:
         try:
-            _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs, bake)
+            _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs, bake, displaced)
         except ValueError as exc:
             raise ExportError(out_dir, str(exc)) from None
         written = sorted(p.name for p in tmp.iterdir())

@@ -257,12 +257,16 @@ class ViewCull:
         """(..., 5) bool: camera-space points outside each frustum plane."""
         return np.stack([self.outside_plane(cam, k) for k in range(5)], axis=-1)
 
-    def hidden(self, cam: np.ndarray) -> np.ndarray:
+    def hidden(self, cam: np.ndarray, cam2: np.ndarray | None = None) -> np.ndarray:
         """(R−3, C−3) bool for a (R, C, 3) camera-space control grid: patches whose 16 control
-        points (the convex hull holds the patch) all lie outside one frustum plane."""
+        points (the convex hull holds the patch) all lie outside one frustum plane; with
+        ``cam2`` (the same grid moved), the 32 points of both."""
         out = np.zeros((cam.shape[0] - 3, cam.shape[1] - 3), dtype=bool)
         for k in range(5):
-            out |= _window_all(self.outside_plane(cam, k))
+            o = self.outside_plane(cam, k)
+            if cam2 is not None:
+                o &= self.outside_plane(cam2, k)
+            out |= _window_all(o)
         return out
 
 
@@ -375,15 +379,21 @@ def _emit_refined(w, net, cull, indent, stats) -> None:
     stats.eye_plane_pieces += len(queue)
 
 
-def _emit_region(w, band, needed, zmin, r0, r1, c0, c1, indent, stats, cull) -> None:
+def _emit_region(w, band, needed, zmin, r0, r1, c0, c1, indent, stats, cull,
+                 near_out=None) -> None:
     """Quadtree: a region with no needed patch is left out; one clear of the eye plane is one
-    PatchMesh; otherwise it is halved along its longer side, down to single patches."""
+    PatchMesh; otherwise it is halved along its longer side, down to single patches — which
+    are refined, or (``near_out``, a list) left for the caller as (x0, x1, y0, y1) windows."""
     if not needed[r0:r1, c0:c1].any():
         return
     if float(zmin[r0:r1, c0:c1].min()) > EYE_PLANE_Z:
         _emit_mesh(w, band, r0, r1, c0, c1, indent, stats)
         return
     if r1 - r0 == 1 and c1 - c0 == 1:
+        if near_out is not None:
+            near_out.append((float(band.x[c0 + 1]), float(band.x[c0 + 2]),
+                             float(band.y[r0 + 1]), float(band.y[r0 + 2])))
+            return
         _emit_refined(w, band.net(r0, c0), cull, indent, stats)
         return
     if r1 - r0 >= c1 - c0:
@@ -393,11 +403,12 @@ def _emit_region(w, band, needed, zmin, r0, r1, c0, c1, indent, stats, cull) -> 
         m = (c0 + c1) // 2
         halves = ((r0, r1, c0, m), (r0, r1, m, c1))
     for h in halves:
-        _emit_region(w, band, needed, zmin, *h, indent, stats, cull)
+        _emit_region(w, band, needed, zmin, *h, indent, stats, cull, near_out)
 
 
 def write_terrain_tiles(w, heightmap: Heightmap, decimate: int, *, cull: ViewCull | None = None,
-                        tile: int = TILE_PATCHES, indent: str = "    ") -> TileStats:
+                        tile: int = TILE_PATCHES, indent: str = "    ",
+                        z_margin: float = 0.0, near_out=None) -> TileStats:
     """Write the terrain as ``PatchMesh`` tiles (B-spline basis already set), streaming.
 
     Tiles of ``tile``² patches share their 3 border rows/columns of control points, so the
@@ -406,7 +417,11 @@ def write_terrain_tiles(w, heightmap: Heightmap, decimate: int, *, cull: ViewCul
     a tile with no needed patch is left out, and a tile whose control points reach the eye
     plane is halved (a quadtree) until each piece is clear of it or a single needed patch,
     which is refined (exact B-spline subdivision) into ``Patch "bicubic"`` pieces clear of the
-    eye plane — so Aqsis never has to split geometry across the eye plane.
+    eye plane — so Aqsis never has to split geometry across the eye plane. ``z_margin``
+    (metres, a displacement bound) widens every hull by that much up and down for culling and
+    in every direction for the eye plane (as Aqsis widens bounds); patches it brings to the
+    eye plane are left out and their (x0, x1, y0, y1) windows appended to ``near_out``
+    (:func:`write_fine_windows` writes them without displacement).
     """
     stats = TileStats()
     for x_row, ys, zs in _control_bands(heightmap, decimate, tile):
@@ -418,10 +433,21 @@ def write_terrain_tiles(w, heightmap: Heightmap, decimate: int, *, cull: ViewCul
             pts[..., 0] = x_row[None, :]
             pts[..., 1] = ys[:, None]
             pts[..., 2] = zs
-            cam = cull.camera_points(pts)
-            needed = ~cull.hidden(cam)                                   # (npr, npc)
-            zmin_patch = _window_min(cam[..., 2])
-            del pts, cam
+            if z_margin > 0:
+                pts[..., 2] = zs - np.float32(z_margin)
+                lo = cull.camera_points(pts)
+                pts[..., 2] = zs + np.float32(z_margin)
+                hi = cull.camera_points(pts)
+                needed = ~cull.hidden(lo, hi)
+                zmin_patch = np.minimum(_window_min(lo[..., 2]), _window_min(hi[..., 2])) \
+                    - np.float32(z_margin)
+                del lo, hi
+            else:
+                cam = cull.camera_points(pts)
+                needed = ~cull.hidden(cam)                               # (npr, npc)
+                zmin_patch = _window_min(cam[..., 2])
+                del cam
+            del pts
         band = _Band(x_row, ys, zs)
         for c0 in range(0, npc, tile):
             c1 = min(c0 + tile, npc)
@@ -430,7 +456,77 @@ def write_terrain_tiles(w, heightmap: Heightmap, decimate: int, *, cull: ViewCul
                 continue
             need = needed[:, c0:c1]
             stats.culled_patches += int(need.size - need.sum())
-            _emit_region(w, band, needed, zmin_patch, 0, npr, c0, c1, indent, stats, cull)
+            _emit_region(w, band, needed, zmin_patch, 0, npr, c0, c1, indent, stats, cull,
+                         near_out)
+    return stats
+
+
+def _axis_window(n: int, lo: int, hi: int, values: np.ndarray) -> np.ndarray:
+    """Control values for samples lo..hi (their neighbours, or phantoms at the map's ends)."""
+    idx = np.arange(max(0, lo - 1), min(n - 1, hi + 1) + 1)
+    v = values[idx]
+    if lo - 1 < 0:
+        v = np.concatenate([2 * v[:1] - v[1:2], v])
+    if hi + 1 > n - 1:
+        v = np.concatenate([v, 2 * v[-1:] - v[-2:-1]])
+    return v
+
+
+def write_fine_windows(w, heightmap: Heightmap, windows, *, cull: ViewCull, indent: str,
+                       tile: int = TILE_PATCHES) -> TileStats:
+    """Write every sample's patches over the union of ``windows`` ((x0, x1, y0, y1), metres)
+    that the camera can see: the same surface as the full patch mesh (control points from
+    the neighbouring samples, phantoms only at the map's edges)."""
+    stats = TileStats()
+    if not windows:
+        return stats
+    rows, cols = heightmap.heights.shape
+    cell = float(heightmap.cell_size_m)
+    win = np.asarray(windows, dtype=np.float64)
+    x_west = -(cols - 1) / 2.0 * cell
+    y_north = (rows - 1) / 2.0 * cell
+    c_lo = max(0, int(np.floor((win[:, 0].min() - x_west) / cell)))
+    c_hi = min(cols - 1, int(np.ceil((win[:, 1].max() - x_west) / cell)))
+    r_lo = max(0, int(np.floor((y_north - win[:, 3].max()) / cell)))     # north row
+    r_hi = min(rows - 1, int(np.ceil((y_north - win[:, 2].min()) / cell)))
+    lowest = float(np.min(heightmap.heights))
+    xs = _axis_window(cols, c_lo, c_hi, (np.arange(cols) - (cols - 1) / 2.0) * cell)
+    ys_n = _axis_window(rows, r_lo, r_hi, ((rows - 1) / 2.0 - np.arange(rows)) * cell)
+    ridx = np.arange(max(0, r_lo - 1), min(rows - 1, r_hi + 1) + 1)
+    cidx = np.arange(max(0, c_lo - 1), min(cols - 1, c_hi + 1) + 1)
+    z = heightmap.heights[np.ix_(ridx, cidx)].astype(np.float64) - lowest
+    if r_lo - 1 < 0:
+        z = np.concatenate([2 * z[:1] - z[1:2], z])
+    if r_hi + 1 > rows - 1:
+        z = np.concatenate([z, 2 * z[-1:] - z[-2:-1]])
+    if c_lo - 1 < 0:
+        z = np.concatenate([2 * z[:, :1] - z[:, 1:2], z], axis=1)
+    if c_hi + 1 > cols - 1:
+        z = np.concatenate([z, 2 * z[:, -1:] - z[:, -2:-1]], axis=1)
+    # south → north, as the patch mesh is written
+    band = _Band(xs.astype(np.float32), ys_n[::-1].astype(np.float32),
+                 z[::-1].astype(np.float32))
+    nr, nu = band.z.shape
+    pts = np.empty((nr, nu, 3), dtype=np.float32)
+    pts[..., 0] = band.x[None, :]
+    pts[..., 1] = band.y[:, None]
+    pts[..., 2] = band.z
+    cam = cull.camera_points(pts)
+    needed = ~cull.hidden(cam)
+    xc = (band.x[1:-2] + band.x[2:-1])[None, :] / 2.0
+    yc = (band.y[1:-2] + band.y[2:-1])[:, None] / 2.0
+    inside = np.zeros(needed.shape, dtype=bool)
+    for x0, x1, y0, y1 in win:
+        inside |= (xc >= x0) & (xc <= x1) & (yc >= y0) & (yc <= y1)
+    needed &= inside
+    zmin = _window_min(cam[..., 2])
+    npr, npc = needed.shape
+    stats.patches = int(inside.sum())
+    stats.culled_patches = int(inside.sum() - needed.sum())
+    for r0 in range(0, npr, tile):
+        for c0 in range(0, npc, tile):
+            _emit_region(w, band, needed, zmin, r0, min(npr, r0 + tile), c0, min(npc, c0 + tile),
+                         indent, stats, cull)
     return stats
 
 
@@ -460,7 +556,8 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
               version: str, decimate: int = 1, decimation_note: str = "",
               display_file: str = IMAGE_FILE, shader: str = SHADER_NAME, effects=None,
               shadows: bool | None = None, skymap: str = "",
-              shadow_resolution: int | None = None, aovs=(), textures=()) -> TileStats:
+              shadow_resolution: int | None = None, aovs=(), textures=(),
+              displaced=None) -> TileStats:
     """Write the RIB scene to the text file ``fh``, streaming the patch mesh row band by band.
 
     ``heightmap`` is the terrain as Cycles sees it (z is measured from its
@@ -473,8 +570,9 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     the sun's depth-map frame; ``skymap`` names a lat-long texture of the sky
     for the ``rtc_sky`` imager; ``aovs`` names shader outputs to write as extra float
     OpenEXR displays ``<name>.exr`` (``modules.aov_mask_names``, ``AOV_LINEAR``); ``textures``
-    (tiff, texture) pairs of baked noise for ``MakeTexture``. Returns what
-    was written of the terrain.
+    (tiff, texture) pairs of baked noise for ``MakeTexture``; ``displaced`` (a
+    ``displacement.DisplacedTerrain``) writes the coarse patch mesh displaced by the height
+    texture instead of every sample. Returns what was written of the terrain.
     """
     rows, cols = heightmap.heights.shape
     if rows < 2 or cols < 2:
@@ -505,6 +603,9 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
         amb_strength, amb_rgb = sky_ambient
         amb_note = "the physical sky's mean radiance (the sky itself is the rtc_sky imager)"
 
+    if displaced is not None:
+        decimate = max(int(decimate), displaced.step)
+    margin = displaced.bound_m if displaced is not None else 0.0
     xs, ys, _, _ = control_point_grid(heightmap, decimate)
     nu, nv = len(xs) + 2, len(ys) + 2
     note = f"; {comment_text(decimation_note)}" if decimation_note else ""
@@ -517,6 +618,12 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     w("# z = height above the lowest sample. RenderMan camera space: left-handed, y up, +z forward.\n")
     w('Option "searchpath" "shader" [".:&"]\n')
 
+    if displaced is not None:
+        from .displacement import HEIGHTS_TEXTURE, HEIGHTS_TIFF
+
+        w("# the heights (z above the lowest sample) for the rtc_heights displacement\n")
+        w(f"MakeTexture {rib_string(HEIGHTS_TIFF)} {rib_string(HEIGHTS_TEXTURE)} \"clamp\" "
+          "\"clamp\" \"box\" 1 1\n")
     if shadows:
         tmax = float(heightmap.range_m) + 1.0
         sv = sun_view(heightmap.extent_m, tmax, sun_dir, shadow_res)
@@ -539,6 +646,10 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
         w("    AttributeBegin\n")
         w("      Attribute \"identifier\" \"string name\" [\"terrain (sun depth)\"]\n")
         w("      Surface \"constant\"\n")
+        if displaced is not None:
+            sdec = max(sdec, displaced.step)
+            w(f"      {displaced.bound_request()}\n")
+            w(f"      {displaced.shader_request()}\n")
         w("      Basis \"b-spline\" 1 \"b-spline\" 1\n")
         w(f"      # decimate {sdec}: about one control point per depth texel\n")
         write_terrain_tiles(w, heightmap, sdec, indent="      ")
@@ -600,6 +711,11 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     w(f"      Surface {rib_string(shader)}\n")
     for p in parameters:
         w(f"        {_shader_parameter(p)}\n")
+    if displaced is not None:
+        w(f"      # a coarse patch mesh (every {displaced.step}th sample) displaced to the full "
+          "surface by the height texture\n")
+        w(f"      {displaced.bound_request()}\n")
+        w(f"      {displaced.shader_request()}\n")
     w("      Basis \"b-spline\" 1 \"b-spline\" 1\n")
     w(f"      # {cols}x{rows} samples, decimate {decimate} -> {nu - 2}x{nv - 2} control points "
       f"+ a ring of phantom points{note}\n")
@@ -610,8 +726,23 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     tan_y = math.tan(math.radians(cam.fov_deg) / 2.0) * im.height / im.width * (1.0 + CULL_MARGIN) \
         + 2.0 / im.height
     view = ViewCull(transform, tan_x, tan_y, near)
-    stats = write_terrain_tiles(w, heightmap, decimate, cull=view, indent="      ")
+    near = [] if displaced is not None else None
+    stats = write_terrain_tiles(w, heightmap, decimate, cull=view, indent="      ",
+                                z_margin=margin, near_out=near)
     w("    AttributeEnd\n")
+    if near:
+        w("    # near the camera (where the displacement bound would reach the eye plane): every\n")
+        w("    # sample's patches, not displaced -- the same surface\n")
+        w("    AttributeBegin\n")
+        w("      Attribute \"identifier\" \"string name\" [\"terrain (near)\"]\n")
+        w(f"      Surface {rib_string(shader)}\n")
+        for p in parameters:
+            w(f"        {_shader_parameter(p)}\n")
+        w("      Basis \"b-spline\" 1 \"b-spline\" 1\n")
+        fine = write_fine_windows(w, heightmap, near, cull=view, indent="      ")
+        stats.single_patches += fine.single_patches
+        stats.eye_plane_pieces += fine.eye_plane_pieces
+        w("    AttributeEnd\n")
     for line in (water_polygon(effects, view) if effects is not None else []):
         w("  " + line + "\n")
     w("  WorldEnd\n")

@@ -161,3 +161,63 @@ def test_the_printed_hint_compiles_every_shader(tmp_path):
     for name in ("terrain_shader.sl", "rtc_sky.sl", "rtc_haze.sl", "rtc_water.sl"):
         assert f"aqsl {name} -o {name[:-3]}.slx" in hint
     assert hint.endswith("aqsis terrain.rib")
+
+
+# ---------------------------------------------------------------------------
+# big terrains: a coarse patch mesh displaced by the height texture
+# ---------------------------------------------------------------------------
+
+def _big_scene(tmp_path, n=1025, mesh="adaptive"):
+    y, x = np.mgrid[0:n, 0:n]
+    z = 0.5 + 0.3 * np.sin(x / 61.0) * np.cos(y / 47.0) + 0.15 * np.sin((x + 2 * y) / 23.0)
+    (tmp_path / "big.r16").write_bytes((z * 65535).astype("<u2").tobytes())
+    scene = load_scene(ROOT / "scenes" / "default.toml")
+    scene.terrain = dataclasses.replace(scene.terrain, path=str(tmp_path / "big.r16"),
+                                        generator=None, cell_size_m=1.0,
+                                        elevation_range_m=(0.0, 150.0), mesh=mesh)
+    scene.camera = dataclasses.replace(scene.camera, x_m=0.0, y_m=-0.35 * n,
+                                       height_above_terrain_m=40.0, pitch_deg=-12.0)
+    return _small(scene, 96, 54)
+
+
+def test_a_big_map_exports_a_small_displaced_rib(tmp_path):
+    """No Aqsis needed: the displaced export's files, and a RIB a fraction of the full one."""
+    import OpenImageIO as oiio  # noqa: N813
+
+    from rtc_terrain.rsl_export.displacement import HEIGHTS_SL, HEIGHTS_TIFF
+
+    scene = _big_scene(tmp_path)
+    full = export_scene(dataclasses.replace(scene, terrain=dataclasses.replace(
+        scene.terrain, mesh="full")), tmp_path / "full", noise="procedural")
+    disp = export_scene(scene, tmp_path / "disp", noise="procedural")
+    names = [f.name for f in disp]
+    assert HEIGHTS_SL in names and HEIGHTS_TIFF in names
+    assert HEIGHTS_SL not in [f.name for f in full]
+    rib = (tmp_path / "disp" / RIB_FILE).read_text()
+    full_size = (tmp_path / "full" / RIB_FILE).stat().st_size
+    assert (tmp_path / "disp" / RIB_FILE).stat().st_size < full_size / 4
+    assert rib.index('MakeTexture "rtc_heights.tif" "rtc_heights.tex"') < rib.index("FrameBegin 1")
+    assert rib.count('Displacement "rtc_heights"') == 2          # the sun's depth pass too
+    bound = float(re.search(r'"displacementbound" "float sphere" \[([0-9.e+-]+)\]', rib).group(1))
+    assert 0 < bound <= 0.5 * scene.camera.height_above_terrain_m
+    hm = load_terrain(scene)
+    back = np.asarray(oiio.ImageBuf(str(tmp_path / "disp" / HEIGHTS_TIFF)).get_pixels(oiio.FLOAT))
+    np.testing.assert_array_equal(back.reshape(hm.heights.shape), hm.heights - hm.heights.min())
+
+
+@needs_aqsis
+def test_a_displaced_terrain_renders_clean_and_like_the_full_patch_mesh(tmp_path):
+    scene = _big_scene(tmp_path)
+    pictures = {}
+    for mesh in ("full", "adaptive"):
+        s = dataclasses.replace(scene, terrain=dataclasses.replace(scene.terrain, mesh=mesh))
+        out = tmp_path / mesh
+        files = export_scene(s, out, noise="procedural")
+        r = _render(out, files, [IMAGE_FILE])
+        assert not aqsis.problem_lines(r.log), r.log[-2000:]
+        pictures[mesh] = _read(out / IMAGE_FILE)
+        assert np.all(np.isfinite(pictures[mesh]))
+    diff = np.abs(pictures["full"] - pictures["adaptive"])
+    # the same surface (B-spline of the samples); shading normals and the sun's depth map
+    # differ a little: measured 0.0095 mean on the default scene
+    assert diff.mean() < 0.02, diff.mean()
