@@ -42,7 +42,7 @@ from ..terrain_model.dicing import MAX_QUADS, coarse_indices
 from ..terrain_model.tiff import write_tiff
 from .datablocks import link, new_node, tag
 
-__all__ = ["MAX_QUADS", "DICING_PX", "coarse_indices", "cache_dir",
+__all__ = ["MAX_QUADS", "DICING_PX", "coarse_indices", "cache_dir", "scene_settings",
            "height_texture", "heights_image", "set_adaptive_subdivision",
            "attach_displacement", "detach_displacement", "has_displacement"]
 
@@ -110,9 +110,17 @@ def set_adaptive_subdivision(obj, scene, modifier, dicing_px: float = DICING_PX)
         modifier.adaptive_space = "PIXEL"
         modifier.adaptive_pixel_size = float(dicing_px)
     else:
-        scene.cycles.feature_set = "EXPERIMENTAL"
         obj.cycles.use_adaptive_subdivision = True
         obj.cycles.dicing_rate = 1.0
+    scene_settings(scene, dicing_px)
+
+
+def scene_settings(scene, dicing_px: float = DICING_PX) -> None:
+    """The scene's side of adaptive dicing: the dicing rates, and on Blender 4.2 – 4.4 the
+    Experimental feature set (without it Cycles ignores adaptive subdivision). Called again
+    after ``scene_setup.setup_render``, which sets every render option."""
+    if "use_adaptive_subdivision" not in bpy.types.SubsurfModifier.bl_rna.properties:
+        scene.cycles.feature_set = "EXPERIMENTAL"
     scene.cycles.dicing_rate = float(dicing_px)
     scene.cycles.preview_dicing_rate = PREVIEW_DICING_PX
     scene.cycles.max_subdivisions = 12

@@ -259,6 +259,10 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
         kw = {} if diffuse_bounces is None else {"diffuse_bounces": diffuse_bounces}
         warnings += setup_render(scene_spec, bpy_scene, samples=samples, resolution=resolution,
                                  glossy_bounces=1 if fx.water is not None else 0, **kw)
+        if method == "adaptive":
+            from .adaptive import scene_settings
+
+            scene_settings(bpy_scene)
         bpy_scene["rtc_scene_name"] = scene_spec.name
         bpy_scene["rtc_generated"] = True
     purge_rtc_orphans()

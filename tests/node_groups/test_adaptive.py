@@ -99,6 +99,12 @@ def test_material_displacement_attaches_and_detaches(tmp_path, monkeypatch):
     monkeypatch.setenv("RTC_CACHE", str(tmp_path))
     spec = scene_io.load_scene(cp_scene_path())
     res = B.build_scene(spec, method="adaptive")
+    sc = bpy.context.scene
+    if "use_adaptive_subdivision" in bpy.types.SubsurfModifier.bl_rna.properties:
+        assert res.terrain.modifiers["RTC Subdivision"].use_adaptive_subdivision
+    else:                          # 4.2 – 4.4: setup_render must not switch it off again
+        assert sc.cycles.feature_set == "EXPERIMENTAL" and res.terrain.cycles.use_adaptive_subdivision
+    assert sc.cycles.dicing_rate == adaptive.DICING_PX
     mat = res.material
     assert adaptive.has_displacement(mat) and mat.displacement_method == "DISPLACEMENT"
     tex = mat.node_tree.nodes["RTC Displacement Texture"]
@@ -126,8 +132,8 @@ def cp_scene_path():
 W, H = 96, 54
 
 
-def _aov_render(spec, method, folder):
-    res = B.build_scene(spec, method=method)
+def _aov_render(spec, method, folder, heightmap=None):
+    res = B.build_scene(spec, method=method, heightmap=heightmap)
     mat = build_terrain_material(res.plan, name=B.MATERIAL_NAME, shading="unlit",
                                  aov_outputs=True,
                                  ambient_rgb=(0.0, 0.0, 0.0))
@@ -140,19 +146,26 @@ def _aov_render(spec, method, folder):
 
 
 def _scene():
+    """The default scene's layers on a 513² map (so the adaptive coarse mesh keeps every 2nd
+    sample and the displacement has work to do), 2 render levels on the full mesh."""
     spec = scene_io.load_scene(cp_scene_path())
     spec.image = dataclasses.replace(spec.image, width=W, height=H, samples=1, denoise=False)
-    spec.terrain = dataclasses.replace(spec.terrain, subdivision_render=3)
-    return spec
+    spec.terrain = dataclasses.replace(spec.terrain, subdivision_render=2)
+    spec.camera = dataclasses.replace(spec.camera, y_m=-300.0, height_above_terrain_m=25.0)
+    y, x = np.mgrid[0:513, 0:513].astype(np.float64)
+    z = 20 * np.sin(x / 9.0) * np.cos(y / 7.0) + 25 * np.sin((x + 2 * y) / 31.0)
+    return spec, Heightmap(z.astype(F32), 1.0)
 
 
 @pytest.mark.render
 def test_masks_match_the_reference_on_both_paths_and_the_surfaces_agree(tmp_path, monkeypatch):
     monkeypatch.setenv("RTC_CACHE", str(tmp_path / "cache"))
-    spec = _scene()
+    spec, hm = _scene()
     out = {}
     for method in ("vertices", "adaptive"):
-        res, passes = _aov_render(spec, method, tmp_path / method)
+        res, passes = _aov_render(spec, method, tmp_path / method, hm)
+        if method == "adaptive":
+            assert len(res.terrain.data.vertices) == 257 * 257
         hit = passes["Combined"][..., 3] > 0.999
         assert hit.mean() > 0.5, f"{method}: the camera must see terrain"
         pos = passes["rtc_pos"][..., :3][hit]
