@@ -183,6 +183,13 @@ def main(argv=None) -> int:
                   f"surface on screen median {cmp['screen_px_median']:.3f} px, 95 % "
                   f"{cmp['screen_px_p95']:.3f} px, silhouette mismatch "
                   f"{cmp['silhouette_mismatch']:.4f}", flush=True)
+    if a.json and a.json.exists() and (set(a.meshes) != {"full", "adaptive"} or not cmp):
+        # a partial rerun (--meshes, --compare 0): keep the rows and the comparison not redone
+        old = json.loads(a.json.read_text(encoding="utf-8"))
+        redone = {(r["n"], r["mesh"]) for r in rows}
+        kept = [r for r in old["runs"] if (r["n"], r["mesh"]) not in redone]
+        rows = sorted(kept + rows, key=lambda r: (r["n"], r["mesh"] != "full", -r["level"]))
+        cmp = cmp or old.get("surface")
     result = {"machine": machine(), "budget_mb": (budget.growth_bytes or 0) / 2**20, "runs": rows,
               "surface": cmp}
     if a.json:

@@ -38,7 +38,7 @@ import bpy
 import numpy as np
 
 from ..terrain_model.atomic import atomic_output
-from ..terrain_model.dicing import MAX_QUADS, coarse_indices
+from ..terrain_model.dicing import MAX_QUADS, coarse_indices, max_subdivisions
 from ..terrain_model.tiff import write_tiff
 from .datablocks import link, new_node, tag
 
@@ -112,18 +112,20 @@ def set_adaptive_subdivision(obj, scene, modifier, dicing_px: float = DICING_PX)
     else:
         obj.cycles.use_adaptive_subdivision = True
         obj.cycles.dicing_rate = 1.0
-    scene_settings(scene, dicing_px)
+    scene_settings(scene, obj, dicing_px)
 
 
-def scene_settings(scene, dicing_px: float = DICING_PX) -> None:
-    """The scene's side of adaptive dicing: the dicing rates, and on Blender 4.2 – 4.4 the
-    Experimental feature set (without it Cycles ignores adaptive subdivision). Called again
-    after ``scene_setup.setup_render``, which sets every render option."""
+def scene_settings(scene, obj, dicing_px: float = DICING_PX) -> None:
+    """The scene's side of adaptive dicing for the terrain ``obj``: the dicing rates, the
+    subdivision limit (``dicing.max_subdivisions``: two micropolygons a texel at most, which
+    bounds the memory of any view) and on Blender 4.2 – 4.4 the Experimental feature set
+    (without it Cycles ignores adaptive subdivision). Called again after
+    ``scene_setup.setup_render``, which sets every render option."""
     if "use_adaptive_subdivision" not in bpy.types.SubsurfModifier.bl_rna.properties:
         scene.cycles.feature_set = "EXPERIMENTAL"
     scene.cycles.dicing_rate = float(dicing_px)
     scene.cycles.preview_dicing_rate = PREVIEW_DICING_PX
-    scene.cycles.max_subdivisions = 12
+    scene.cycles.max_subdivisions = max_subdivisions(int(obj["rtc_rows"]), int(obj["rtc_cols"]))
 
 
 def _output(tree):

@@ -262,7 +262,7 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
         if method == "adaptive":
             from .adaptive import scene_settings
 
-            scene_settings(bpy_scene)
+            scene_settings(bpy_scene, terrain)
         bpy_scene["rtc_scene_name"] = scene_spec.name
         bpy_scene["rtc_generated"] = True
     purge_rtc_orphans()

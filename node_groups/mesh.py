@@ -541,9 +541,6 @@ def build_terrain_object(heightmap: Heightmap, *, name: str = "RTC Terrain", col
         mod.node_group = ng
         mesh.update()
     mod = set_subdivision(obj, subdivision_viewport, subdivision_render)
-    if method == "adaptive":
-        adaptive.set_adaptive_subdivision(obj, obj.users_scene[0] if obj.users_scene
-                                          else bpy.context.scene, mod)
     _order_modifiers(obj)
 
     lo, hi = heightmap.min_m, heightmap.max_m
@@ -564,6 +561,9 @@ def build_terrain_object(heightmap: Heightmap, *, name: str = "RTC Terrain", col
     }
     for key, value in props.items():
         obj[key] = value
+    if method == "adaptive":
+        adaptive.set_adaptive_subdivision(obj, obj.users_scene[0] if obj.users_scene
+                                          else bpy.context.scene, mod)
     return obj
 
 

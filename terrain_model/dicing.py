@@ -6,7 +6,8 @@ are about ``dicing_px`` pixels on screen. Every coarse quad is diced, seen or
 hidden: on screen by its projected size (a quad seen edge-on gets few
 micropolygons), off screen by its size at its distance made
 ``offscreen_scale`` times coarser (Cycles' ``offscreen_dicing_scale``), with at
-least one micropolygon a quad and at most 2^max_subdivisions along an edge.
+least one micropolygon a quad and at most 2^max_subdivisions along an edge
+(:func:`max_subdivisions`: two a texel).
 :func:`micropolygons` sums that over the coarse quads, with the camera placed as
 ``scene_setup`` places it; ``memory.estimate`` turns it into bytes.
 """
@@ -19,7 +20,8 @@ import numpy as np
 
 from .heightmap import Heightmap, terrain_height_at
 
-__all__ = ["MAX_QUADS", "coarse_indices", "micropolygons", "camera_frame"]
+__all__ = ["MAX_QUADS", "coarse_indices", "coarse_step", "max_subdivisions", "micropolygons",
+           "camera_frame"]
 
 #: At most this many quads along a side of the coarse mesh.
 MAX_QUADS = 256
@@ -33,6 +35,18 @@ def coarse_indices(n: int, max_quads: int = MAX_QUADS) -> np.ndarray:
     if idx[-1] != n - 1:
         idx = np.append(idx, n - 1)
     return idx
+
+
+def coarse_step(rows: int, cols: int, max_quads: int = MAX_QUADS) -> int:
+    """k: the coarse mesh keeps every k-th sample."""
+    return max(1, -(-(max(rows, cols) - 1) // max_quads))
+
+
+def max_subdivisions(rows: int, cols: int) -> int:
+    """Cycles' ``max_subdivisions`` for the adaptive terrain: a coarse edge spanning k samples
+    is cut into at most 2k pieces (two a texel: finer shows nothing more), which also bounds
+    the micropolygons — and the memory — of any view, however close or orthographic."""
+    return max(1, math.ceil(math.log2(coarse_step(rows, cols))) + 1)
 
 
 def camera_frame(scene, heightmap: Heightmap):
@@ -50,7 +64,7 @@ def camera_frame(scene, heightmap: Heightmap):
 
 def micropolygons(scene, heightmap: Heightmap, width_px: int, height_px: int,
                   dicing_px: float = 1.0, offscreen_scale: float = 4.0,
-                  max_subdivisions: int = 12) -> float:
+                  subdivisions: int | None = None) -> float:
     """The number of micropolygons Cycles makes of the adaptive terrain of ``heightmap`` in
     ``scene``'s view at ``width_px × height_px`` (an estimate; see the module docstring)."""
     h = heightmap.heights
@@ -81,5 +95,6 @@ def micropolygons(scene, heightmap: Heightmap, width_px: int, height_px: int,
     size_on = np.maximum(depth, 1e-6) * pixel_at_1m * dicing_px
     size_off = np.maximum(dist, 1e-6) * pixel_at_1m * dicing_px * offscreen_scale
     count = np.where(on, area * cos / size_on ** 2, area / size_off ** 2)
-    cap = float(4 ** max_subdivisions)
+    levels = max_subdivisions(rows, cols) if subdivisions is None else int(subdivisions)
+    cap = float(4 ** levels)
     return float(np.clip(count, 1.0, cap).sum())

@@ -23,7 +23,8 @@ HEADER = """\
 Numerically nasty inputs and the right answer each one checks, in all three back
 ends: the numpy reference (`tests/terrain_model/test_hard_cases_reference.py`), Cycles
 (`tests/node_groups/test_hard_cases_cycles.py`: a 16×12 px, 1-sample render through
-`build_scene`, every pass finite and in [0, 1e4); where the answer is crisp at the
+`build_scene`, on the full mesh and on the adaptive one (coarse mesh + height-texture
+displacement, docs/big-dems.md), every pass finite and in [0, 1e4); where the answer is crisp at the
 map's centre, the unlit centre pixel equals the reference) and the RSL/RIB export
 (`tests/rsl_export/test_hard_cases_rsl.py`: parses and checks, no `nan`/`inf`, float32-finite
 constants, the patch mesh's size; the shader, evaluated on the grid, finite and

@@ -86,13 +86,13 @@ def _exr_output(scene):
     scene.render.use_persistent_data = False
 
 
-def _build(case):
+def _build(case, method="vertices"):
     scene_spec, heightmap, _, _ = case.make()
     validate_scene(scene_spec)
     cp.reset_blender()
     scene = bpy.context.scene
     result = build_scene(scene_spec, scene, samples=1, resolution=(WIDTH, HEIGHT),
-                         heightmap=heightmap)
+                         heightmap=heightmap, method=method)
     assert (scene.render.resolution_x, scene.render.resolution_y) == (WIDTH, HEIGHT)
     assert scene.cycles.samples == 1 and not scene.cycles.use_denoising
     _top_down_camera(result.terrain)
@@ -115,9 +115,12 @@ def _centre(arr):
     return arr[HEIGHT // 2, WIDTH // 2]
 
 
+@pytest.mark.parametrize("method", ["vertices", "adaptive"])
 @pytest.mark.parametrize("case", CYCLES_CASES, ids=lambda c: c.name)
-def test_hard_case_renders_finite(case, tmp_path):
-    result, scene = _build(case)
+def test_hard_case_renders_finite(case, method, tmp_path, monkeypatch):
+    """Both terrain paths: the full mesh, and the adaptive one (coarse mesh + displacement)."""
+    monkeypatch.setenv("RTC_CACHE", str(tmp_path / "cache"))
+    result, scene = _build(case, method)
     passes = cp.render_passes(scene, tmp_path)
     combined = passes["Combined"]
     assert combined.shape == (HEIGHT, WIDTH, 4)

@@ -94,15 +94,26 @@ def test_coarse_indices():
 
 def test_micropolygons_follow_the_pixel_count_and_the_view():
     hm, s = _hills(), _scene()
-    m1 = dicing.micropolygons(s, hm, 320, 180)
-    m2 = dicing.micropolygons(s, hm, 640, 360)
+    m1 = dicing.micropolygons(s, hm, 320, 180, subdivisions=12)
+    m2 = dicing.micropolygons(s, hm, 640, 360, subdivisions=12)
     assert 3.0 < m2 / m1 < 4.1                       # on-screen quads: ∝ pixels; off-screen too
-    coarser = dicing.micropolygons(s, hm, 320, 180, dicing_px=2.0)
+    coarser = dicing.micropolygons(s, hm, 320, 180, dicing_px=2.0, subdivisions=12)
     assert coarser < m1 / 1.5                         # (each quad keeps at least one)
-    high = dicing.micropolygons(_scene(h_m=2000.0, pitch=-60.0), hm, 320, 180)
+    high = dicing.micropolygons(_scene(h_m=2000.0, pitch=-60.0), hm, 320, 180, subdivisions=12)
     assert high < m1                                  # far away: fewer
-    # at least one micropolygon a coarse quad, at most 4^12
-    assert m1 >= (len(dicing.coarse_indices(1025)) - 1) ** 2
+    quads = (len(dicing.coarse_indices(1025)) - 1) ** 2
+    assert m1 >= quads                                # at least one a coarse quad
+
+
+def test_the_subdivision_limit_bounds_any_view():
+    """Two micropolygons a texel at most: a view from 1 m above the ground (or any other)
+    cannot make more than 4^levels a coarse quad."""
+    assert dicing.coarse_step(1025, 1025) == 4 and dicing.max_subdivisions(1025, 1025) == 3
+    assert dicing.max_subdivisions(129, 129) == 1 and dicing.max_subdivisions(8193, 8193) == 6
+    hm = _hills()
+    quads = (len(dicing.coarse_indices(1025)) - 1) ** 2
+    close = dicing.micropolygons(_scene(h_m=0.5, pitch=-89.0, y=0.0), hm, 1920, 1080)
+    assert close <= quads * 4 ** 3
 
 
 def test_float32_texel_centres_at_16385_samples():
