@@ -105,8 +105,9 @@ def terrain_method(hm: Heightmap, terrain, width_px: int, height_px: int,
         or terrain.mesh
     b = memory.budget()
     mp = dicing.micropolygons(scene, hm, width_px, height_px) if scene is not None else None
+    experimental = bpy.app.version < (5, 0, 0)        # adaptive subdivision is Experimental
     est = memory.choose_mesh(mode, hm.rows, hm.cols, terrain.subdivision_render, width_px,
-                             height_px, b, mp)
+                             height_px, b, mp, experimental)
     where = "terrain.mesh" if words == "scene" else "Terrain › Mesh"
     memory.check_fits(est, where, b, lower=_LOWER[words][est.method])
     notes = []

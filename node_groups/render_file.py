@@ -64,7 +64,14 @@ def render_to_file(scene, path, *, overwrite: bool = False, file_format: str | N
             if file_format is not None:
                 r.image_settings.file_format = file_format
             with (around if around is not None else contextlib.nullcontext()):
-                status = bpy.ops.render.render(write_still=True, scene=scene.name)
+                try:
+                    status = bpy.ops.render.render(write_still=True, scene=scene.name)
+                except RuntimeError as exc:          # Blender reports e.g. "Out of memory"
+                    reason = " ".join(str(exc).replace("Error:", " ").split())
+                    raise error(path, f"the render failed: {reason}",
+                                "lower the image size, terrain.subdivision_render, or use "
+                                'terrain.mesh = "adaptive"' if "memory" in reason.lower()
+                                else None) from None
             if "FINISHED" not in status:
                 raise error(path, f"the render did not finish ({', '.join(sorted(status))})",
                             None)

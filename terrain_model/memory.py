@@ -11,7 +11,8 @@ measured peak from 513² to 8193²):
     base + 409 B per sample + 244 B per render vertex (samples · 4^L, L ≥ 1)
     + 1140 B per sample when L ≥ 1 (Blender's subdivision of the base mesh)
 ``adaptive`` (coarse mesh + height texture, Cycles dicing at about a pixel)
-    base + 90 MB + 9 B per sample (the heights and Cycles' float texture)
+    base + 90 MB (990 MB on Blender 4.2 – 4.4) + 9 B per sample (the heights and
+    Cycles' float texture)
     + 1134 B per micropolygon — ``dicing.micropolygons`` counts them for the
     scene's view (Cycles dices every coarse quad, hidden slopes included); without
     a view, 4 a pixel
@@ -45,6 +46,9 @@ FULL_PER_SAMPLE = 409.0
 FULL_PER_RENDER_VERTEX = 244.0
 FULL_SUBDIVISION_PER_SAMPLE = 1140.0
 ADAPTIVE_FIXED_MB = 90.0
+#: Blender 4.2 – 4.4 (adaptive subdivision in the Experimental feature set) measured about
+#: 900 MB more for the adaptive terrain at every size (bpy 4.2.23, 513² – 4097²).
+ADAPTIVE_FIXED_MB_EXPERIMENTAL = 990.0
 ADAPTIVE_PER_SAMPLE = 9.0
 ADAPTIVE_PER_MICROPOLYGON = 1134.0
 #: Micropolygons a pixel when no view is known (measured 1.6 – 9.5 at 320×180 and 960×540).
@@ -128,10 +132,11 @@ def format_bytes(n: float) -> str:
 
 
 def estimate(rows: int, cols: int, subdivision_render: int, width_px: int, height_px: int,
-             method: str, micropolygons: float | None = None) -> MemoryEstimate:
+             method: str, micropolygons: float | None = None,
+             experimental: bool = False) -> MemoryEstimate:
     """The estimated peak memory of building and rendering a ``rows × cols`` map (see the
     module docstring); ``micropolygons``: ``dicing.micropolygons`` of the view, for
-    "adaptive"."""
+    "adaptive"; ``experimental``: Blender 4.2 – 4.4, whose adaptive subdivision costs more."""
     n = float(rows) * float(cols)
     base = BASE_MB * _MB
     if method == "full":
@@ -145,7 +150,8 @@ def estimate(rows: int, cols: int, subdivision_render: int, width_px: int, heigh
         if micropolygons is None:
             micropolygons = MICROPOLYGONS_PER_PIXEL * float(width_px) * float(height_px)
         return MemoryEstimate("adaptive", {
-            BASE_PART: base + ADAPTIVE_FIXED_MB * _MB,
+            BASE_PART: base + (ADAPTIVE_FIXED_MB_EXPERIMENTAL if experimental
+                               else ADAPTIVE_FIXED_MB) * _MB,
             "height texture": ADAPTIVE_PER_SAMPLE * n,
             "micropolygons": ADAPTIVE_PER_MICROPOLYGON * float(micropolygons)})
     raise ValueError(f"method {method!r} is not 'full' or 'adaptive'")
@@ -190,11 +196,12 @@ def budget() -> MemoryBudget:
 
 def choose_mesh(mode: str, rows: int, cols: int, subdivision_render: int, width_px: int,
                 height_px: int, the_budget: MemoryBudget | None = None,
-                micropolygons: float | None = None) -> MemoryEstimate:
+                micropolygons: float | None = None, experimental: bool = False) -> MemoryEstimate:
     """The mesh ``mode`` ("auto", "full", "adaptive") asks for, as an estimate: "auto" is
     "full" when its growth fits the budget, else "adaptive"."""
     if mode in ("full", "adaptive"):
-        return estimate(rows, cols, subdivision_render, width_px, height_px, mode, micropolygons)
+        return estimate(rows, cols, subdivision_render, width_px, height_px, mode, micropolygons,
+                        experimental)
     if mode != "auto":
         raise ValueError(f"mesh mode {mode!r} is not auto, full or adaptive")
     b = the_budget or budget()
@@ -202,7 +209,7 @@ def choose_mesh(mode: str, rows: int, cols: int, subdivision_render: int, width_
     if b.growth_bytes is None or full.growth_bytes(b.rss_bytes) <= b.growth_bytes:
         return full
     return estimate(rows, cols, subdivision_render, width_px, height_px, "adaptive",
-                    micropolygons)
+                    micropolygons, experimental)
 
 
 def check_fits(est: MemoryEstimate, where: str, the_budget: MemoryBudget | None = None,

@@ -75,10 +75,12 @@ def test_a_full_mesh_that_would_not_fit_is_refused_in_one_line(tmp_path):
 
 
 def test_auto_renders_the_same_scene_adaptively(tmp_path):
+    """3 GB "available": the full mesh (about 4.8 GB) does not fit, the adaptive one (0.5 GB on
+    Blender 5.0, 1.4 GB on 4.2's Experimental adaptive subdivision) does."""
     scene = big_scene(tmp_path, mesh="auto", level=3)
     out = tmp_path / "o.png"
     proc = rtc("render", scene, "--out", out, cwd=tmp_path,
-               env_extra={"RTC_MEMORY_AVAILABLE_MB": "400"})
+               env_extra={"RTC_MEMORY_AVAILABLE_MB": "3000"})
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "rtc: warning: terrain.mesh: adaptive — the full mesh would need about" in proc.stdout
     assert out.is_file() and out.stat().st_size > 0
@@ -98,6 +100,11 @@ def test_never_an_abort_under_ulimit_v(tmp_path, limit_gb):
         if mesh == "full":
             assert "of address space left (ulimit -v)" in one_error(proc)
         elif proc.returncode == 1:
-            assert "of address space left (ulimit -v)" in one_error(proc)
+            # refused by the estimate, or (the estimate being a model) Blender's own
+            # "Out of memory" during the render: one line either way, nothing written
+            line = one_error(proc)
+            assert ("of address space left (ulimit -v)" in line
+                    or "the render failed: Out of memory" in line), line
+            assert not (folder / "o.png").exists()
         else:
             assert (folder / "o.png").is_file()

@@ -203,8 +203,9 @@ def test_auto_picks_adaptive_when_the_full_mesh_would_not_fit(tmp_path, monkeypa
     spec.image = dataclasses.replace(spec.image, width=W, height=H)
     spec.terrain = dataclasses.replace(spec.terrain, subdivision_render=3)
     hm = Heightmap(np.tile(_heights(129, 129), (4, 4))[:513, :513], 2.0)
+    experimental = bpy.app.version < (5, 0, 0)
     full = memory.estimate(513, 513, 3, W, H, "full")
-    ad = memory.estimate(513, 513, 3, W, H, "adaptive")
+    ad = memory.estimate(513, 513, 3, W, H, "adaptive", experimental=experimental)
     rss = memory.budget().rss_bytes
     grow_full, grow_ad = full.growth_bytes(rss), ad.growth_bytes(rss)
     assert 0 < grow_ad < grow_full / 10

@@ -298,12 +298,13 @@ def test_import_that_would_not_fit_is_an_error_in_the_panels_words(props, tmp_pa
     props.terrain.subdivision_render = 4
     props.terrain.mesh = "full"
     props.image.width, props.image.height = 64, 36
-    monkeypatch.setenv("RTC_MEMORY_AVAILABLE_MB", "300")
+    # the full mesh needs about 4.3 GB; the adaptive one 0.4 GB (Blender 5.0) or 1.3 GB (4.2)
+    monkeypatch.setenv("RTC_MEMORY_AVAILABLE_MB", "2400")
     counts = datablock_counts()
     with pytest.raises(RuntimeError) as ei:
         bpy.ops.rtc.import_heightmap(filepath=str(path))
     msg = str(ei.value)
-    assert "Terrain › Mesh: the build would need about" in msg and "300 MB available" in msg
+    assert "Terrain › Mesh: the build would need about" in msg and "2.3 GB available" in msg
     assert "lower Terrain › Render Subdivision or set Terrain › Mesh to Adaptive" in msg
     assert "terrain.subdivision_render" not in msg                 # not the scene file's words
     assert datablock_counts() == counts and props.terrain.path == ""
