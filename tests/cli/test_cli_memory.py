@@ -48,7 +48,7 @@ name = "Base"
 
 
 def rtc(*args, cwd, env_extra=None, ulimit_kb=None, timeout=300):
-    env = dict(os.environ, **(env_extra or {}))
+    env = dict(os.environ, RTC_CACHE=str(pathlib.Path(cwd) / "cache"), **(env_extra or {}))
     cmd = [sys.executable, str(RTC), *map(str, args)]
     if ulimit_kb is not None:
         cmd = ["bash", "-c", f'ulimit -v {ulimit_kb} && exec "$@"', "rtc", *cmd]
