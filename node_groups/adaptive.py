@@ -6,7 +6,7 @@ would not fit):
 
 * **coarse mesh** (``mesh.write_coarse_grid``) — every k-th sample of the map (and the last row and column),
   at the samples' exact positions and heights, so the viewport shows the terrain
-  and Cycles' dicing sees its true screen size; at most :data:`MAX_QUADS` quads a
+  and Cycles' dicing sees its true screen size; at most ``dicing.MAX_QUADS`` quads a
   side. UVs as the full mesh's ("UVMap": u = col/(cols−1), v = 1 − row/(rows−1)).
 * **height texture** — z = height − min as a one-channel float32 TIFF
   (``terrain_model.tiff``; a file, not packed: Cycles reads it with OpenImageIO as
@@ -38,11 +38,11 @@ import bpy
 import numpy as np
 
 from ..terrain_model.atomic import atomic_output
-from ..terrain_model.dicing import MAX_QUADS, coarse_indices, max_subdivisions
+from ..terrain_model.dicing import max_subdivisions
 from ..terrain_model.tiff import write_tiff
-from .datablocks import link, new_node, tag
+from .datablocks import active_output, link, new_node, tag
 
-__all__ = ["MAX_QUADS", "DICING_PX", "coarse_indices", "cache_dir", "scene_settings",
+__all__ = ["DICING_PX", "EXPERIMENTAL", "cache_dir", "scene_settings",
            "height_texture", "heights_image", "set_adaptive_subdivision",
            "attach_displacement", "detach_displacement", "has_displacement"]
 
@@ -51,6 +51,9 @@ DICING_PX = 1.0
 #: The viewport's (Cycles rendered preview) dicing rate.
 PREVIEW_DICING_PX = 8.0
 _NODE = "RTC Displacement"
+#: Blender 4.2 – 4.4: adaptive subdivision is in Cycles' Experimental feature set (5.0 has it
+#: on the Subdivision modifier).
+EXPERIMENTAL = "use_adaptive_subdivision" not in bpy.types.SubsurfModifier.bl_rna.properties
 _F32 = np.float32
 
 
@@ -105,7 +108,7 @@ def set_adaptive_subdivision(obj, scene, modifier, dicing_px: float = DICING_PX)
     modifier.subdivision_type = "SIMPLE"
     modifier.levels = 0
     modifier.render_levels = 1
-    if hasattr(modifier, "use_adaptive_subdivision"):          # Blender ≥ 5.0
+    if not EXPERIMENTAL:                                       # Blender ≥ 5.0
         modifier.use_adaptive_subdivision = True
         modifier.adaptive_space = "PIXEL"
         modifier.adaptive_pixel_size = float(dicing_px)
@@ -121,17 +124,11 @@ def scene_settings(scene, obj, dicing_px: float = DICING_PX) -> None:
     bounds the memory of any view) and on Blender 4.2 – 4.4 the Experimental feature set
     (without it Cycles ignores adaptive subdivision). Called again after
     ``scene_setup.setup_render``, which sets every render option."""
-    if "use_adaptive_subdivision" not in bpy.types.SubsurfModifier.bl_rna.properties:
+    if EXPERIMENTAL:
         scene.cycles.feature_set = "EXPERIMENTAL"
     scene.cycles.dicing_rate = float(dicing_px)
     scene.cycles.preview_dicing_rate = PREVIEW_DICING_PX
     scene.cycles.max_subdivisions = max_subdivisions(int(obj["rtc_rows"]), int(obj["rtc_cols"]))
-
-
-def _output(tree):
-    outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
-    active = [n for n in outs if n.is_active_output]
-    return (active or outs or [None])[0]
 
 
 def has_displacement(material) -> bool:
@@ -158,7 +155,7 @@ def attach_displacement(material, image, rows: int, cols: int) -> bool:
     """
     detach_displacement(material)
     tree = material.node_tree
-    out = _output(tree)
+    out = active_output(tree)
     if out is None:
         return False
     x, y = out.location.x - 1400.0, out.location.y - 700.0

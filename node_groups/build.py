@@ -40,6 +40,7 @@ from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.plan import ScenePlan
 from ..terrain_model.scene import Scene, validate_scene
 from ..terrain_model.terrain import lighting_for, load_terrain, plan_for
+from . import adaptive as _adaptive
 from . import effects as _effects
 from . import mesh as _mesh
 from .datablocks import PREFIX, is_rtc, remove_unused_rtc_groups, tag
@@ -104,16 +105,16 @@ def terrain_method(hm: Heightmap, terrain, width_px: int, height_px: int,
     mode = {"vertices": "full", "displace": "full", "adaptive": "adaptive"}.get(method) \
         or terrain.mesh
     b = memory.budget()
-    mp = dicing.micropolygons(scene, hm, width_px, height_px) if scene is not None else None
-    experimental = bpy.app.version < (5, 0, 0)        # adaptive subdivision is Experimental
+    mp = (lambda: dicing.micropolygons(scene, hm, width_px, height_px)) if scene is not None \
+        else None
     est = memory.choose_mesh(mode, hm.rows, hm.cols, terrain.subdivision_render, width_px,
-                             height_px, b, mp, experimental)
+                             height_px, b, mp, _adaptive.EXPERIMENTAL)
     where = "terrain.mesh" if words == "scene" else "Terrain › Mesh"
     memory.check_fits(est, where, b, lower=_LOWER[words][est.method])
     notes = []
     if mode == "auto" and est.method == "adaptive":
         full = memory.estimate(hm.rows, hm.cols, terrain.subdivision_render, width_px,
-                               height_px, "full", mp)
+                               height_px, "full")
         notes.append(f"terrain.mesh: adaptive — the full mesh would need about "
                      f"{full.describe()}; a coarse mesh displaced by the heights, diced per "
                      f"pixel, needs about {est.describe()}")
@@ -261,9 +262,7 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
         warnings += setup_render(scene_spec, bpy_scene, samples=samples, resolution=resolution,
                                  glossy_bounces=1 if fx.water is not None else 0, **kw)
         if method == "adaptive":
-            from .adaptive import scene_settings
-
-            scene_settings(bpy_scene, terrain)
+            _adaptive.scene_settings(bpy_scene, terrain)
         bpy_scene["rtc_scene_name"] = scene_spec.name
         bpy_scene["rtc_generated"] = True
     purge_rtc_orphans()

@@ -233,6 +233,14 @@ def rgba(rgb) -> tuple:
     return (r, g, b, 1.0)
 
 
+def active_output(tree):
+    """The material node tree's active Material Output node, or None."""
+    for n in tree.nodes:
+        if n.bl_idname == "ShaderNodeOutputMaterial" and n.is_active_output:
+            return n
+    return None
+
+
 def remove_unused_rtc_groups() -> list[str]:
     """Remove RTC node groups that nothing uses any more; returns their names.
 

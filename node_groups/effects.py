@@ -48,7 +48,8 @@ import bpy
 from mathutils import Matrix, Vector
 
 from ..terrain_model.effects import EffectsPlan, HazePlan, SkyPlan, WaterPlan
-from .datablocks import PREFIX, get_or_create_material, is_rtc, link, new_node, rgba, tag
+from .datablocks import (PREFIX, active_output, get_or_create_material, is_rtc, link, new_node,
+                         rgba, tag)
 from .objects import get_or_create_object
 
 __all__ = ["add_sky", "sky_type", "sky_sun_angles", "add_haze_blend", "remove_haze_blend",
@@ -197,20 +198,13 @@ def add_horizon_haze(tree, haze: HazePlan, background, output, sky_node=None):
 # Haze: depth blend in a material
 # ---------------------------------------------------------------------------
 
-def _material_output(tree):
-    for n in tree.nodes:
-        if n.bl_idname == "ShaderNodeOutputMaterial" and n.is_active_output:
-            return n
-    return None
-
-
 def remove_haze_blend(material) -> None:
     """Take a previous :func:`add_haze_blend` out again (the surface relinked to the output)."""
     tree = material.node_tree
     mix = tree.nodes.get("RTC Haze Mix")
     if mix is not None:
         src = mix.inputs[1].links[0].from_socket if mix.inputs[1].is_linked else None
-        out = _material_output(tree)
+        out = active_output(tree)
         if src is not None and out is not None:
             tree.links.new(src, out.inputs["Surface"])
     for name in HAZE_NODES:
@@ -227,7 +221,7 @@ def add_haze_blend(material, haze: HazePlan) -> bool:
     """
     remove_haze_blend(material)
     tree = material.node_tree
-    out = _material_output(tree)
+    out = active_output(tree)
     if out is None or not out.inputs["Surface"].is_linked:
         return False
     surface = out.inputs["Surface"].links[0].from_socket

@@ -220,10 +220,7 @@ def grid_arrays(heights: np.ndarray, cell_size_m: float) -> dict:
 
 
 def _check_shape(heightmap: Heightmap) -> None:
-    if heightmap.rows < 2 or heightmap.cols < 2:
-        raise HeightmapError(heightmap.source or "heightmap",
-                             f"has {heightmap.rows}×{heightmap.cols} samples; a terrain mesh "
-                             "needs at least 2×2", "use a larger map or a smaller decimation")
+    """A Blender mesh indexes its corners with 32-bit ints (a Heightmap is ≥ 2×2 already)."""
     if heightmap.rows * heightmap.cols >= 2 ** 31 // 4:
         raise HeightmapError(heightmap.source or "heightmap",
                              f"has {heightmap.rows}×{heightmap.cols} samples, more than a "
@@ -289,27 +286,21 @@ def write_grid_mesh(mesh, heights: np.ndarray, cell_size_m: float, *, arrays: di
 def write_coarse_grid(mesh, heights: np.ndarray, cell_size_m: float,
                       max_quads: int = MAX_QUADS) -> tuple:
     """Fill an empty ``mesh`` with the coarse grid of ``heights``; returns the (row, column)
-    index arrays it kept. Positions and UVs are the full grid's at those samples."""
+    index arrays it kept. Positions and UVs are the full grid's at those samples (the kept
+    spacing is uneven at the last row and column, so both are computed from the indices)."""
     rows, cols = heights.shape
     ir, ic = coarse_indices(rows, max_quads), coarse_indices(cols, max_quads)
-    lo = float(np.min(heights))
     sub = np.ascontiguousarray(heights[np.ix_(ir, ic)], dtype=_F32)
-    write_grid_mesh(mesh, sub, cell_size_m)
-    n = len(ir) * len(ic)
-    co = np.empty((len(ir), len(ic), 3), _F32)
+    arrays = grid_arrays(sub, cell_size_m)
+    co = arrays["position"].reshape(len(ir), len(ic), 3)
     co[:, :, 0] = ((ic - (cols - 1) / 2.0) * cell_size_m)[None, :]
     co[:, :, 1] = (((rows - 1) / 2.0 - ir) * cell_size_m)[:, None]
-    co[:, :, 2] = sub - _F32(lo)
-    mesh.attributes["position"].data.foreach_set("vector", co.reshape(-1))
-    # UVs: the full map's, at the kept samples (per corner, through the corners' vertices)
+    co[:, :, 2] = sub - _F32(np.min(heights))
     u = (ic / (cols - 1)).astype(_F32)
     v = (1.0 - ir / (rows - 1)).astype(_F32)
-    uv_vert = np.stack(np.broadcast_arrays(u[None, :], v[:, None]), axis=-1).reshape(n, 2)
-    corner_vert = np.empty(len(mesh.loops), np.int32)
-    mesh.attributes[".corner_vert"].data.foreach_get("value", corner_vert)
-    uv = mesh.uv_layers.active
-    uv.data.foreach_set("uv", uv_vert[corner_vert].reshape(-1))
-    mesh.update()
+    uv_vert = np.stack(np.broadcast_arrays(u[None, :], v[:, None]), axis=-1).reshape(-1, 2)
+    arrays["uv"] = uv_vert[arrays["corner_vert"]].reshape(-1)   # per corner, by its vertex
+    write_grid_mesh(mesh, sub, cell_size_m, arrays=arrays)
     return ir, ic
 
 

@@ -26,7 +26,7 @@ import dataclasses
 
 import numpy as np
 
-from ..terrain_model.dicing import coarse_indices
+from ..terrain_model.dicing import coarse_step
 from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.tiff import write_tiff
 from .numbers import format_float
@@ -78,16 +78,16 @@ def displaced_terrain(scene, heightmap: Heightmap) -> DisplacedTerrain | None:
     if mode == "full" or (mode == "auto" and n <= FULL_RIB_SAMPLES):
         return None
     rows, cols = heightmap.heights.shape
-    ir, ic = coarse_indices(rows), coarse_indices(cols)
-    step = int(max(ir[1] - ir[0] if len(ir) > 1 else 1, ic[1] - ic[0] if len(ic) > 1 else 1))
+    step = coarse_step(rows, cols)
     # Aqsis widens every patch's bound by the displacement bound in all directions; a bound
     # near the camera's height above the ground would make patches below the camera reach
     # its eye plane (eyesplits), so the coarse mesh is refined until the bound is clear of it
     clear = EYE_CLEARANCE * float(scene.camera.height_above_terrain_m)
-    bound = displacement_bound(heightmap, step)
+    fine = fine_curvature(heightmap)
+    bound = displacement_bound(heightmap, step, fine=fine)
     while bound > clear and step > 1:
         step = max(1, -(-step // 2))
-        bound = displacement_bound(heightmap, step)
+        bound = displacement_bound(heightmap, step, fine=fine)
     return DisplacedTerrain(step, bound, cols, rows, float(heightmap.cell_size_m))
 
 
@@ -96,12 +96,33 @@ def _kept(n: int, step: int) -> np.ndarray:
     return idx if idx[-1] == n - 1 else np.append(idx, n - 1)
 
 
-def displacement_bound(heightmap: Heightmap, step: int, block: int = 512) -> float:
+def _second_difference(a) -> float:
+    """The largest |second difference| along either axis of a 2-D array."""
+    a = np.asarray(a, dtype=np.float64)
+    out = 0.0
+    if a.shape[0] > 2:
+        out = max(out, float(np.max(np.abs(a[2:] - 2 * a[1:-1] + a[:-2]))))
+    if a.shape[1] > 2:
+        out = max(out, float(np.max(np.abs(a[:, 2:] - 2 * a[:, 1:-1] + a[:, :-2]))))
+    return out
+
+
+def fine_curvature(heightmap: Heightmap, block: int = 512) -> float:
+    """The samples' largest second difference (block by block; one pass over the map)."""
+    h = heightmap.heights
+    rows = h.shape[0]
+    return max(_second_difference(h[max(0, r0 - 1):min(rows, r0 + block + 1)])
+               for r0 in range(0, rows, block))
+
+
+def displacement_bound(heightmap: Heightmap, step: int, block: int = 512,
+                       fine: float | None = None) -> float:
     """A bound (metres) on the vertical distance between the full B-spline surface of the
     samples and the coarse one of every ``step``-th sample: the samples' largest distance
     from the coarse samples' bilinear interpolation, plus what a uniform cubic B-spline can
     move off its control points on either grid (a quarter of the largest second
-    difference), plus 1 % of the relief."""
+    difference; ``fine``: :func:`fine_curvature`, if already known), plus 0.1 % of the
+    relief."""
     h = heightmap.heights
     rows, cols = h.shape
     ir, ic = _kept(rows, step), _kept(cols, step)
@@ -118,21 +139,10 @@ def displacement_bound(heightmap: Heightmap, step: int, block: int = 512) -> flo
         bottom = coarse[jr + 1][:, jc] * (1 - fc) + coarse[jr + 1][:, jc + 1] * fc
         interp = top * (1 - fr) + bottom * fr
         worst = max(worst, float(np.max(np.abs(h[r0:r0 + len(r)] - interp))))
-
-    def second(a):
-        a = np.asarray(a, dtype=np.float64)
-        out = 0.0
-        if a.shape[0] > 2:
-            out = max(out, float(np.max(np.abs(a[2:] - 2 * a[1:-1] + a[:-2]))))
-        if a.shape[1] > 2:
-            out = max(out, float(np.max(np.abs(a[:, 2:] - 2 * a[:, 1:-1] + a[:, :-2]))))
-        return out
-
-    fine = 0.0
-    for r0 in range(0, rows, block):
-        fine = max(fine, second(h[max(0, r0 - 1):min(rows, r0 + block + 1)]))
+    if fine is None:
+        fine = fine_curvature(heightmap, block)
     relief = float(heightmap.max_m - heightmap.min_m)
-    return worst + (second(coarse) + fine) / 4.0 + 1e-3 * relief + 1e-3
+    return worst + (_second_difference(coarse) + fine) / 4.0 + 1e-3 * relief + 1e-3
 
 
 def write_heights_tiff(path, heightmap: Heightmap) -> None:

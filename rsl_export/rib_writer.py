@@ -45,6 +45,7 @@ from ..terrain_model.heightmap import Heightmap, terrain_height_at
 from ..terrain_model.plan import ScenePlan
 from ..terrain_model.scene import Scene
 from ..terrain_model.terrain import sun_direction
+from .displacement import HEIGHTS_TEXTURE, HEIGHTS_TIFF
 from .effects import ambient_for_sky, atmosphere_request, water_polygon
 from .modules import AOV_LINEAR, SHADER_NAME, ShaderParameter, comment_text
 from .numbers import format_float, format_float_array, format_int
@@ -575,8 +576,6 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     texture instead of every sample. Returns what was written of the terrain.
     """
     rows, cols = heightmap.heights.shape
-    if rows < 2 or cols < 2:
-        raise ValueError(f"the heightmap is {cols}×{rows} samples; a patch mesh needs at least 2×2")
     im = scene.image
     cam = scene.camera
     w = fh.write
@@ -619,8 +618,6 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     w('Option "searchpath" "shader" [".:&"]\n')
 
     if displaced is not None:
-        from .displacement import HEIGHTS_TEXTURE, HEIGHTS_TIFF
-
         w("# the heights (z above the lowest sample) for the rtc_heights displacement\n")
         w(f"MakeTexture {rib_string(HEIGHTS_TIFF)} {rib_string(HEIGHTS_TEXTURE)} \"clamp\" "
           "\"clamp\" \"box\" 1 1\n")

@@ -51,7 +51,9 @@ def max_subdivisions(rows: int, cols: int) -> int:
 
 def camera_frame(scene, heightmap: Heightmap):
     """(eye (3,), rotation camera→terrain (3, 3), tan(horizontal FOV / 2)) as ``scene_setup``
-    places the camera (terrain object at the origin, z above the lowest sample)."""
+    places the camera (terrain object at the origin, z above the lowest sample; rotation =
+    Blender Euler XYZ (90° + pitch about x, 0, −heading about z): Rz · Rx, as
+    ``scene_setup.camera_matrix_local`` builds it)."""
     cam = scene.camera
     z = terrain_height_at(heightmap, cam.x_m, cam.y_m) + float(cam.height_above_terrain_m)
     a = math.radians(90.0 + cam.pitch_deg)

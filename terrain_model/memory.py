@@ -196,20 +196,23 @@ def budget() -> MemoryBudget:
 
 def choose_mesh(mode: str, rows: int, cols: int, subdivision_render: int, width_px: int,
                 height_px: int, the_budget: MemoryBudget | None = None,
-                micropolygons: float | None = None, experimental: bool = False) -> MemoryEstimate:
+                micropolygons=None, experimental: bool = False) -> MemoryEstimate:
     """The mesh ``mode`` ("auto", "full", "adaptive") asks for, as an estimate: "auto" is
-    "full" when its growth fits the budget, else "adaptive"."""
-    if mode in ("full", "adaptive"):
-        return estimate(rows, cols, subdivision_render, width_px, height_px, mode, micropolygons,
-                        experimental)
-    if mode != "auto":
+    "full" when its growth fits the budget, else "adaptive". ``micropolygons``: a number, or
+    a function giving it (called only when the adaptive mesh is estimated: counting them
+    walks the coarse mesh)."""
+    if mode not in ("auto", "full", "adaptive"):
         raise ValueError(f"mesh mode {mode!r} is not auto, full or adaptive")
-    b = the_budget or budget()
-    full = estimate(rows, cols, subdivision_render, width_px, height_px, "full")
-    if b.growth_bytes is None or full.growth_bytes(b.rss_bytes) <= b.growth_bytes:
-        return full
-    return estimate(rows, cols, subdivision_render, width_px, height_px, "adaptive",
-                    micropolygons, experimental)
+    if mode != "adaptive":
+        full = estimate(rows, cols, subdivision_render, width_px, height_px, "full")
+        if mode == "full":
+            return full
+        b = the_budget or budget()
+        if b.growth_bytes is None or full.growth_bytes(b.rss_bytes) <= b.growth_bytes:
+            return full
+    mp = micropolygons() if callable(micropolygons) else micropolygons
+    return estimate(rows, cols, subdivision_render, width_px, height_px, "adaptive", mp,
+                    experimental)
 
 
 def check_fits(est: MemoryEstimate, where: str, the_budget: MemoryBudget | None = None,

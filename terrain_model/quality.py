@@ -47,7 +47,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .heightmap import Heightmap, terrain_height_at
+from .dicing import camera_frame
+from .heightmap import Heightmap
 from .layers import Layer, NoiseParams, iter_preorder
 from .plan import octave_table
 
@@ -68,18 +69,6 @@ ADAPTIVE_THRESHOLD = 0.01
 def pixel_footprint_m(distance_m: float, fov_deg: float, width_px: int) -> float:
     """Width (metres) one pixel covers at ``distance_m``: d · 2·tan(fov/2) / width."""
     return float(distance_m) * 2.0 * math.tan(math.radians(fov_deg) / 2.0) / int(width_px)
-
-
-def _rotation(heading_deg: float, pitch_deg: float) -> np.ndarray:
-    """Camera-to-terrain rotation, as ``scene_setup.camera_matrix_local`` builds it.
-
-    Blender Euler XYZ (90° + pitch about x, 0, −heading about z): R = Rz · Rx.
-    """
-    a = math.radians(90.0 + pitch_deg)
-    g = math.radians(-heading_deg)
-    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
-    rz = np.array([[math.cos(g), -math.sin(g), 0], [math.sin(g), math.cos(g), 0], [0, 0, 1]])
-    return rz @ rx
 
 
 def _height_above_min(hm: Heightmap, x: np.ndarray, y: np.ndarray):
@@ -109,16 +98,13 @@ def camera_rays(scene, heightmap: Heightmap, grid=(64, 40)):
     camera is placed as ``scene_setup`` places it (terrain object at the origin,
     unit scale; horizontal FOV).
     """
-    cam = scene.camera
-    z = terrain_height_at(heightmap, cam.x_m, cam.y_m) + float(cam.height_above_terrain_m)
-    origin = np.array([cam.x_m, cam.y_m, z], dtype=np.float64)
-    t = math.tan(math.radians(cam.fov_deg) / 2.0)
+    origin, rotation, t = camera_frame(scene, heightmap)
     aspect = scene.image.height / scene.image.width
     u = np.linspace(-1.0, 1.0, int(grid[0])) * t
     v = np.linspace(-1.0, 1.0, int(grid[1])) * t * aspect
     uu, vv = np.meshgrid(u, v)
     local = np.stack([uu.ravel(), vv.ravel(), -np.ones(uu.size)], axis=1)
-    d = local @ _rotation(cam.heading_deg, cam.pitch_deg).T
+    d = local @ rotation.T
     return origin, d / np.linalg.norm(d, axis=1, keepdims=True)
 
 

@@ -14,6 +14,7 @@ oiio = pytest.importorskip("OpenImageIO")
 
 import cycles_probe as cp  # noqa: E402
 from rtc_terrain.node_groups import adaptive  # noqa: E402
+from rtc_terrain.terrain_model import dicing  # noqa: E402
 from rtc_terrain.node_groups import build as B  # noqa: E402
 from rtc_terrain.node_groups.material import build_terrain_material, declare_aovs  # noqa: E402
 from rtc_terrain.node_groups.mesh import assign_material, build_terrain_object  # noqa: E402
@@ -33,10 +34,10 @@ def _heights(rows=97, cols=129, seed=3):
 
 
 def test_coarse_indices_keep_every_kth_and_the_last():
-    np.testing.assert_array_equal(adaptive.coarse_indices(10, 4), [0, 3, 6, 9])
-    np.testing.assert_array_equal(adaptive.coarse_indices(11, 4), [0, 3, 6, 9, 10])
-    np.testing.assert_array_equal(adaptive.coarse_indices(5, 256), np.arange(5))
-    idx = adaptive.coarse_indices(8193, 256)
+    np.testing.assert_array_equal(dicing.coarse_indices(10, 4), [0, 3, 6, 9])
+    np.testing.assert_array_equal(dicing.coarse_indices(11, 4), [0, 3, 6, 9, 10])
+    np.testing.assert_array_equal(dicing.coarse_indices(5, 256), np.arange(5))
+    idx = dicing.coarse_indices(8193, 256)
     assert idx[0] == 0 and idx[-1] == 8192 and len(idx) == 257
 
 
@@ -46,7 +47,7 @@ def test_coarse_grid_is_the_full_grid_at_the_kept_samples(tmp_path, monkeypatch)
     hm = Heightmap(h, 2.5)
     full = build_terrain_object(hm, name="RTC Full", subdivision_render=0)
     ad = build_terrain_object(hm, name="RTC Adaptive", method="adaptive")
-    ir, ic = adaptive.coarse_indices(97, 256), adaptive.coarse_indices(129, 256)
+    ir, ic = dicing.coarse_indices(97, 256), dicing.coarse_indices(129, 256)
     co_full = np.empty(len(full.data.vertices) * 3, F32)
     full.data.vertices.foreach_get("co", co_full)
     co_ad = np.empty(len(ad.data.vertices) * 3, F32)
