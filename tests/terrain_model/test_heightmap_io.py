@@ -31,6 +31,11 @@ from rtc_terrain.terrain_model.heightmap_io import (
 SHARED = pathlib.Path(__file__).resolve().parents[3] / "shared"
 DEMS = SHARED / "data" / "dems"
 GOLDEN = SHARED / "data" / "golden"
+#: The shared elevation data lives beside the checkout (../shared/data), as on the project's
+#: machines and in CI; a clone elsewhere skips these tests and says so.
+needs_shared = pytest.mark.skipif(not (DEMS.is_dir() and GOLDEN.is_dir()),
+                                  reason=f"the shared DEMs are not at {SHARED / 'data'} "
+                                         "(clone the repository next to shared/)")
 
 oiio = pytest.importorskip("OpenImageIO")
 
@@ -475,6 +480,7 @@ def test_ter_square_default_scal_and_extra_chunks(tmp_path):
     assert hm.cell_size_m == 30.0
 
 
+@needs_shared
 def test_ter_shared_golden():
     meta = json.loads((GOLDEN / "golden_49x33_cell30.json").read_text())
     hm = load_heightmap(GOLDEN / "golden_49x33_cell30.ter")
@@ -487,6 +493,7 @@ def test_ter_shared_golden():
     assert math.isclose(hm.max_m, meta["max_m"], abs_tol=1e-4)
 
 
+@needs_shared
 def test_ter_shared_golden_rewritten_reads_back(tmp_path):
     hm = load_heightmap(GOLDEN / "golden_49x33_cell30.ter")
     p = save_heightmap(hm, tmp_path / "again.ter")
@@ -572,6 +579,7 @@ def test_ter_rejects_elevation_range(tmp_path):
 # shared DEMs
 # ---------------------------------------------------------------------------
 
+@needs_shared
 @pytest.mark.parametrize("name", ["jacksboro_fault_tn", "rocky_mountain_np_co", "maunga_whau_nz"])
 def test_shared_dems(name):
     meta = json.loads((DEMS / f"{name}.json").read_text())
@@ -587,6 +595,7 @@ def test_shared_dems(name):
     np.testing.assert_array_equal(plain.heights, (v / 256).astype(np.float32))
 
 
+@needs_shared
 def test_shared_dem_round_trip_through_ter_and_tiff(tmp_path):
     meta = json.loads((DEMS / "jacksboro_fault_tn.json").read_text())
     hm = load_heightmap(DEMS / "jacksboro_fault_tn.r16", width=meta["width"],
