@@ -51,7 +51,7 @@ import time
 
 from ..cli.args import UsageError
 from ..cli.progress import RenderProgress
-from ..terrain_model.atomic import remove_quietly
+from ..terrain_model.atomic import own_temps, remove_quietly
 from ..terrain_model.errors import RTCError
 from . import tasks as _tasks
 from .jobs import FORMATS, effective_scene, load_base, task_key
@@ -74,7 +74,7 @@ class ParentWatch:
     def __init__(self, period_s: float = 0.25, log=None, name=None, pipe_fd: int | None = None):
         self.ppid = os.getppid()
         self.period_s = period_s
-        self.cleanup_paths = []
+        self.cleanup_outputs = []
         self.log = log
         self.name = name
         self._poll = None
@@ -111,10 +111,17 @@ class ParentWatch:
         while not self._stop.wait(self.period_s):
             reason = self.orphaned()
             if reason and not self._stop.is_set():
-                for p in list(self.cleanup_paths):
-                    remove_quietly(p)
+                self._remove_temps()
                 _tasks.append_log(self.log, task=self.name, status="abandoned", reason=reason)
+                self._remove_temps()        # one Cycles may have written meanwhile
                 os._exit(EXIT_ORPHANED)
+
+    def _remove_temps(self):
+        """Remove this process's temporaries of every registered output: found by name
+        (:func:`~..terrain_model.atomic.own_temps`), so one created a moment ago counts too."""
+        for out in list(self.cleanup_outputs):
+            for tmp in own_temps(out):
+                remove_quietly(tmp)
 
 
 def _expected_size(payload, scene) -> tuple:
@@ -206,9 +213,9 @@ def render_payload(payload: dict, *, watch: ParentWatch | None = None) -> dict:
 
     def on_temp(tmp):
         progress.cleanup_paths.append(tmp)
-        if watch is not None:
-            watch.cleanup_paths.append(tmp)
 
+    if watch is not None:
+        watch.cleanup_outputs.append(out)       # before its temporary exists
     t_render = time.monotonic()
     render_to_file(bpy_scene, out, overwrite=True, around=progress, on_temp=on_temp,
                    check=lambda tmp: _check_image(tmp, size))

@@ -9,8 +9,10 @@ the target is untouched. An existing target is replaced only when the
 caller allows it, checked before anything is created and again just before
 the rename.
 
-Temporary names: ``.{stem}.{12 hex}.rtc-tmp{suffix}`` (hidden; a folder:
-``.{name}.{12 hex}.rtc-tmp``). Errors are :class:`OutputError` unless the
+Temporary names: ``.{stem}.{pid}-{12 hex}.rtc-tmp{suffix}`` (hidden; a folder:
+``.{name}.{pid}-{12 hex}.rtc-tmp``): the process id lets a process that must
+exit at once (a farm render whose worker died) find and remove exactly its
+own temporaries (:func:`own_temps`), never another process's. Errors are :class:`OutputError` unless the
 caller passes its own ``error`` type (called as ``error(path, reason,
 fix)``, like :class:`~.errors.HeightmapError`).
 """
@@ -18,6 +20,7 @@ fix)``, like :class:`~.errors.HeightmapError`).
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import pathlib
 import secrets
@@ -26,7 +29,7 @@ import shutil
 from .errors import OutputError, RTCError
 
 __all__ = ["OutputError", "atomic_output", "atomic_folder", "write_bytes", "write_text",
-           "check_target", "temp_name", "remove_quietly", "TEMP_MARK"]
+           "check_target", "temp_name", "own_temps", "remove_quietly", "TEMP_MARK"]
 
 #: Every temporary file or folder name contains this (tests look for strays by it).
 TEMP_MARK = ".rtc-tmp"
@@ -34,9 +37,22 @@ TEMP_MARK = ".rtc-tmp"
 OVERWRITE_FIX = "pass overwrite=True to replace it"
 
 
+def _token() -> str:
+    return f"{os.getpid()}-{secrets.token_hex(6)}"
+
+
 def temp_name(path: pathlib.Path) -> pathlib.Path:
     """A fresh hidden name beside ``path`` with the same suffix (not created)."""
-    return path.with_name(f".{path.stem}.{secrets.token_hex(6)}{TEMP_MARK}{path.suffix}")
+    return path.with_name(f".{path.stem}.{_token()}{TEMP_MARK}{path.suffix}")
+
+
+def own_temps(path) -> list:
+    """The temporary files this process has beside ``path`` (made by :func:`atomic_output`
+    for it and not yet renamed or removed)."""
+    path = pathlib.Path(os.fspath(path))
+    folder = path.parent if str(path.parent) else pathlib.Path(".")
+    return sorted(folder.glob(f".{glob.escape(path.stem)}.{os.getpid()}-*{TEMP_MARK}"
+                              f"{glob.escape(path.suffix)}"))
 
 
 def remove_quietly(path) -> None:
@@ -175,7 +191,7 @@ def atomic_folder(path, overwrite: bool = False, *, error=OutputError,
         raise error(path, f"cannot create the folder: {exc.strerror or exc}", None) from exc
     tmp = None
     for _ in range(100):
-        candidate = parent / f".{path.name}.{secrets.token_hex(6)}{TEMP_MARK}"
+        candidate = parent / f".{path.name}.{_token()}{TEMP_MARK}"
         try:
             candidate.mkdir()
         except FileExistsError:

@@ -568,3 +568,37 @@ def test_planning_imports_neither_bpy_nor_dask():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 0, proc.stderr
+
+
+ORPHAN_CHILD = """\
+import os, pathlib, sys, time
+sys.path.insert(0, sys.argv[3])
+import rtc
+rtc.load_package()
+from rtc_terrain.farm.render_task import ParentWatch
+from rtc_terrain.terrain_model.atomic import atomic_output
+out, log = pathlib.Path(sys.argv[1]), sys.argv[2]
+real = os.dup(1)
+watch = ParentWatch(period_s=0.05, log=log, name="frame_0001", pipe_fd=real)
+watch.cleanup_outputs.append(out)
+# the temporary appears only after the watch starts, and is never passed to it
+watch.start()
+with atomic_output(out, overwrite=True) as tmp:
+    os.write(real, b"made\\n")
+    time.sleep(30)
+"""
+
+
+def test_orphaned_render_removes_its_own_temporaries_and_no_one_elses(tmp_path):
+    out, log = tmp_path / "frame_0001.png", tmp_path / "job.log"
+    other = tmp_path / ".frame_0001.1-0123456789ab.rtc-tmp.png"   # another process's
+    other.write_bytes(b"x")
+    child = subprocess.Popen([sys.executable, "-c", ORPHAN_CHILD, str(out), str(log), str(ROOT)],
+                             stdout=subprocess.PIPE)
+    assert child.stdout.readline() == b"made\n"
+    assert len([p for p in tmp_path.iterdir() if ".rtc-tmp" in p.name]) == 2
+    child.stdout.close()                                # the worker is gone
+    assert child.wait(timeout=20) == 3                  # EXIT_ORPHANED
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([other.name, "job.log"])
+    entry = json.loads(log.read_text().splitlines()[-1])
+    assert (entry["task"], entry["status"]) == ("frame_0001", "abandoned")

@@ -49,6 +49,18 @@ def test_temporary_beside_target_with_suffix_exclusive_and_removed(tmp_path):
     assert target.read_bytes() == b"abc" and listing(tmp_path) == ["out.png"]
 
 
+def test_own_temps_finds_this_process_temporaries_only(tmp_path):
+    target = tmp_path / "frame [1].png"                 # glob characters in the name
+    other = tmp_path / f".frame [1].{os.getpid() + 1}-0123456789ab{atomic.TEMP_MARK}.png"
+    other.write_bytes(b"another process's render")
+    (tmp_path / f".frame [1]x.{os.getpid()}-0123456789ab{atomic.TEMP_MARK}.png").write_bytes(b"")
+    assert atomic.own_temps(target) == []
+    with atomic.atomic_output(target) as tmp:
+        assert atomic.own_temps(target) == [tmp]
+        tmp.write_bytes(b"abc")
+    assert atomic.own_temps(target) == [] and other.exists()
+
+
 @pytest.mark.parametrize("exc", [RuntimeError("boom"), KeyboardInterrupt()])
 def test_failure_or_interrupt_leaves_the_target(tmp_path, exc):
     target = tmp_path / "out.bin"
