@@ -77,6 +77,18 @@ def main(argv=None):
         assert obj.data.color_attributes.get(preview_overlay.ATTRIBUTE) is not None
         print(f"preview on (cold: cache, crossover noise, first mask): {cold * 1e3:.0f} ms")
 
+        # The first selection of each other layer: its crossover noise is new (computed on
+        # its crossover bands only, preview_overlay._crossover_where_needed)
+        first = []
+        for i, name in enumerate(names):
+            if i == snow:
+                continue
+            t = time.perf_counter()
+            props.active_layer_index = i
+            first.append(time.perf_counter() - t)
+        print(f"first selection of a layer ({len(first)} layers): {_ms(first)}")
+        props.active_layer_index = snow
+
         # Warm: a condition of the selected layer changes (Snow: min height with crossover noise)
         cond = props.layers[snow].conditions
         base = cond.min_height
@@ -124,6 +136,9 @@ def main(argv=None):
         verdict = "meets" if statistics.median(full) <= 0.1 else "MISSES"
         print(f"target ≤ 100 ms per condition change: {verdict} it "
               f"(median {statistics.median(full) * 1e3:.1f} ms)")
+        verdict = "meets" if max(first) <= 0.15 else "MISSES"
+        print(f"target ≤ 150 ms for the first selection of a layer: {verdict} it "
+              f"(max {max(first) * 1e3:.1f} ms)")
         bpy.ops.rtc.toggle_coverage_preview()
         assert obj.data.color_attributes.get(preview_overlay.ATTRIBUTE) is None
     finally:

@@ -71,7 +71,7 @@ def run_render(args) -> int:
     result = build_scene(scene_spec, bpy_scene, samples=args.samples, resolution=args.res)
     hm = result.heightmap
     r = bpy_scene.render
-    say(f"built {scene_spec.name!r}: terrain {hm.cols}×{hm.rows} at {hm.cell_size_m:g} m, "
+    say(f"built {scene_spec.name!r}: terrain {hm.cols}×{hm.rows} at {hm.cell_text}, "
         f"{len(result.plan.layers)} layers, {r.resolution_x}×{r.resolution_y} px, "
         f"{bpy_scene.cycles.samples} samples ({time.monotonic() - t0:.1f} s)")
     for w in result.warnings:
@@ -158,7 +158,7 @@ def run_preview(args) -> int:
     scene = load_scene(args.scene)
     hm = terrain.load_terrain(scene)
     plan = terrain.plan_for(scene, hm)
-    pts, nrm = reference.grid_points_normals(hm.heights, hm.cell_size_m)
+    pts, nrm = reference.grid_points_normals(hm.heights, *hm.cell_xy_m)
     images = {"reference.png": preview.reference_render(plan, pts, nrm, terrain.lighting_for(scene))}
     sun = terrain.sun_direction(scene.sun.azimuth_deg, scene.sun.elevation_deg)
     cache = preview.CoverageCache(pts, nrm)

@@ -391,10 +391,18 @@ def build_terrain_material(plan: ScenePlan, *, name: str = "RTC Terrain",
     restored, lost = _restore_links(tree, saved)
     mat["rtc_rebuild_report"] = json.dumps({"restored": restored, "lost": lost})
     mat["rtc_shading"] = shading
+    mat.diffuse_color = (*viewport_colour(plan), 1.0)
     no_light_sampling(mat)
     tag(mat)
     remove_unused_rtc_groups()
     return mat
+
+
+def viewport_colour(plan: ScenePlan) -> tuple:
+    """The Solid view's colour of the terrain: the mean of its base layer's four colours
+    (scene-linear RGB, as ``Material.diffuse_color`` takes it)."""
+    c = np.asarray(plan.layers[0].colours_linear, dtype=np.float64).reshape(-1, 3)
+    return tuple(float(v) for v in c.mean(axis=0))
 
 
 def no_light_sampling(material) -> None:

@@ -59,7 +59,7 @@ import bpy
 
 from ..terrain_model.dicing import MAX_QUADS, coarse_indices
 from ..terrain_model.errors import HeightmapError
-from ..terrain_model.heightmap import Heightmap
+from ..terrain_model.heightmap import Heightmap, cell_pair
 from .datablocks import TAG, is_rtc, tag
 from .objects import get_or_create_object
 
@@ -89,18 +89,20 @@ _SELECTION_ATTRIBUTES = (".select_vert", ".select_edge", ".select_poly")
 # ---------------------------------------------------------------------------
 
 
-def terrain_positions(heights: np.ndarray, cell_size_m: float, out: np.ndarray | None = None) -> np.ndarray:
+def terrain_positions(heights: np.ndarray, cell_size_m, out: np.ndarray | None = None) -> np.ndarray:
     """Vertex positions, float32 (rows·cols, 3), row-major (vertex = row·cols + col).
 
+    ``cell_size_m``: metres, one spacing (square cells) or (east-west, north-south).
     x, y from the formula in the module docstring (computed in float64, rounded
     once); z = heights − min(heights) in float32 (metres above the lowest sample).
     ``out``: optional float32 buffer of rows·cols·3 elements to fill.
     """
     h = np.asarray(heights, dtype=_F32)
     rows, cols = h.shape
+    dx, dy = cell_pair(cell_size_m)
     co = np.empty((rows, cols, 3), _F32) if out is None else out.reshape(rows, cols, 3)
-    co[:, :, 0] = ((np.arange(cols, dtype=np.float64) - (cols - 1) / 2.0) * cell_size_m)[None, :]
-    co[:, :, 1] = (((rows - 1) / 2.0 - np.arange(rows, dtype=np.float64)) * cell_size_m)[:, None]
+    co[:, :, 0] = ((np.arange(cols, dtype=np.float64) - (cols - 1) / 2.0) * dx)[None, :]
+    co[:, :, 1] = (((rows - 1) / 2.0 - np.arange(rows, dtype=np.float64)) * dy)[:, None]
     np.subtract(h, h.min(), out=co[:, :, 2])
     return co.reshape(-1, 3)
 
@@ -196,7 +198,7 @@ def _corner_uvs(rows: int, cols: int, out: np.ndarray | None = None) -> np.ndarr
     return buf
 
 
-def grid_arrays(heights: np.ndarray, cell_size_m: float) -> dict:
+def grid_arrays(heights: np.ndarray, cell_size_m) -> dict:
     """All arrays of the terrain grid (what :func:`write_grid_mesh` writes), for a benchmark.
 
     Keys: ``position`` float32 (N·3), ``corner_vert`` int32 (F·4),
@@ -234,7 +236,7 @@ def _drop_selection_attributes(mesh) -> None:
             mesh.attributes.remove(attr)
 
 
-def write_grid_mesh(mesh, heights: np.ndarray, cell_size_m: float, *, arrays: dict | None = None):
+def write_grid_mesh(mesh, heights: np.ndarray, cell_size_m, *, arrays: dict | None = None):
     """Fill an **empty** mesh with the terrain grid of ``heights`` (float32 (rows, cols), metres).
 
     Every array is computed into one reused scratch buffer (the size of the
@@ -283,7 +285,7 @@ def write_grid_mesh(mesh, heights: np.ndarray, cell_size_m: float, *, arrays: di
     return mesh
 
 
-def write_coarse_grid(mesh, heights: np.ndarray, cell_size_m: float,
+def write_coarse_grid(mesh, heights: np.ndarray, cell_size_m,
                       max_quads: int = MAX_QUADS) -> tuple:
     """Fill an empty ``mesh`` with the coarse grid of ``heights``; returns the (row, column)
     index arrays it kept. Positions and UVs are the full grid's at those samples (the kept
@@ -292,9 +294,10 @@ def write_coarse_grid(mesh, heights: np.ndarray, cell_size_m: float,
     ir, ic = coarse_indices(rows, max_quads), coarse_indices(cols, max_quads)
     sub = np.ascontiguousarray(heights[np.ix_(ir, ic)], dtype=_F32)
     arrays = grid_arrays(sub, cell_size_m)
+    dx, dy = cell_pair(cell_size_m)
     co = arrays["position"].reshape(len(ir), len(ic), 3)
-    co[:, :, 0] = ((ic - (cols - 1) / 2.0) * cell_size_m)[None, :]
-    co[:, :, 1] = (((rows - 1) / 2.0 - ir) * cell_size_m)[:, None]
+    co[:, :, 0] = ((ic - (cols - 1) / 2.0) * dx)[None, :]
+    co[:, :, 1] = (((rows - 1) / 2.0 - ir) * dy)[:, None]
     co[:, :, 2] = sub - _F32(np.min(heights))
     u = (ic / (cols - 1)).astype(_F32)
     v = (1.0 - ir / (rows - 1)).astype(_F32)
@@ -345,7 +348,7 @@ def _heights_image(image_name: str, z: np.ndarray):
     return img
 
 
-def _displace_group(group_name: str, image, rows: int, cols: int, cell: float, material=None):
+def _displace_group(group_name: str, image, rows: int, cols: int, cell: tuple, material=None):
     ng = bpy.data.node_groups.get(group_name)
     if ng is not None and ng.bl_idname != "GeometryNodeTree":
         raise HeightmapError(group_name, "a node group of this name exists and is not geometry nodes",
@@ -364,15 +367,16 @@ def _displace_group(group_name: str, image, rows: int, cols: int, cell: float, m
     n.new("NodeGroupInput")
     gout = n.new("NodeGroupOutput")
     grid = n.new("GeometryNodeMeshGrid")
-    grid.inputs["Size X"].default_value = (cols - 1) * cell
-    grid.inputs["Size Y"].default_value = (rows - 1) * cell
+    dx, dy = cell
+    grid.inputs["Size X"].default_value = (cols - 1) * dx
+    grid.inputs["Size Y"].default_value = (rows - 1) * dy
     grid.inputs["Vertices X"].default_value = cols
     grid.inputs["Vertices Y"].default_value = rows
     pos = n.new("GeometryNodeInputPosition")
     # Image lookup at the pixel centre of sample (row, col): u = 0.5 + x/(cols·cell), v = 0.5 + y/(rows·cell)
     to_uv = n.new("ShaderNodeVectorMath")
     to_uv.operation = "MULTIPLY_ADD"
-    to_uv.inputs[1].default_value = (1.0 / (cols * cell), 1.0 / (rows * cell), 0.0)
+    to_uv.inputs[1].default_value = (1.0 / (cols * dx), 1.0 / (rows * dy), 0.0)
     to_uv.inputs[2].default_value = (0.5, 0.5, 0.0)
     tex = n.new("GeometryNodeImageTexture")
     tex.interpolation = "Closest"
@@ -496,7 +500,8 @@ def build_terrain_object(heightmap: Heightmap, *, name: str = "RTC Terrain", col
     -------
     bpy.types.Object
         With custom properties ``rtc_generated``, ``rtc_min_elevation_m``,
-        ``rtc_max_elevation_m``, ``rtc_range_m``, ``rtc_cell_size_m``, ``rtc_rows``,
+        ``rtc_max_elevation_m``, ``rtc_range_m``, ``rtc_cell_size_m`` (east-west),
+        ``rtc_cell_size_y_m`` (north-south), ``rtc_rows``,
         ``rtc_cols``, ``rtc_source``, ``rtc_format``, ``rtc_method``,
         ``rtc_decimate``, ``rtc_decimate_rms_m``.
     """
@@ -504,7 +509,7 @@ def build_terrain_object(heightmap: Heightmap, *, name: str = "RTC Terrain", col
         raise ValueError(f"method {method!r} is not one of {METHODS}")
     _check_shape(heightmap)
     heights = heightmap.heights
-    cell = float(heightmap.cell_size_m)
+    cell = heightmap.cell_xy_m
     obj, mesh = _object_for(name, collection)
     if method == "vertices":
         _remove_displace(obj, name)
@@ -541,7 +546,8 @@ def build_terrain_object(heightmap: Heightmap, *, name: str = "RTC Terrain", col
         "rtc_min_elevation_m": lo,
         "rtc_max_elevation_m": hi,
         "rtc_range_m": hi - lo,
-        "rtc_cell_size_m": cell,
+        "rtc_cell_size_m": cell[0],
+        "rtc_cell_size_y_m": cell[1],
         "rtc_rows": heightmap.rows,
         "rtc_cols": heightmap.cols,
         "rtc_source": str(heightmap.source),

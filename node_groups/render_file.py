@@ -14,10 +14,11 @@ import pathlib
 
 import bpy
 
-from ..terrain_model.atomic import OVERWRITE_FIX, atomic_output
+from ..terrain_model.atomic import OVERWRITE_FIX, PendingOutput, atomic_output
 from ..terrain_model.errors import OutputError
 
-__all__ = ["IMAGE_FORMATS", "image_format_for", "fresh_scene", "render_to_file", "save_blend"]
+__all__ = ["IMAGE_FORMATS", "image_format_for", "fresh_scene", "render_to_file", "save_blend",
+           "RenderTarget", "render_failure"]
 
 #: Blender's image format for each output extension the sidebar accepts.
 IMAGE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF", ".tiff": "TIFF",
@@ -41,6 +42,67 @@ def fresh_scene():
     return bpy.context.scene
 
 
+class RenderTarget:
+    """The scene's output pointed at a temporary file beside ``path`` until :meth:`finish`
+    (check the image, rename it into place) or :meth:`cancel`; both put the scene's output
+    settings back. What :func:`render_to_file` does around a blocking render, for a render
+    that runs as Blender's own job (the sidebar's, with progress and Esc)."""
+
+    def __init__(self, scene, path, *, overwrite: bool = False, file_format: str | None = None,
+                 error=OutputError, overwrite_fix: str = OVERWRITE_FIX):
+        self.scene, self.error = scene, error
+        r = scene.render
+        self._saved = (r.filepath, r.use_file_extension, r.image_settings.file_format)
+        self.pending = PendingOutput(path, overwrite, error=error, overwrite_fix=overwrite_fix)
+        self.path = self.pending.path
+        r.filepath = str(self.pending.tmp)
+        r.use_file_extension = False            # the temporary name keeps the extension
+        if file_format is not None:
+            r.image_settings.file_format = file_format
+
+    @property
+    def tmp(self) -> pathlib.Path:
+        return self.pending.tmp
+
+    def written(self) -> bool:
+        """Cycles has written a non-empty image into the temporary file."""
+        return self.tmp.is_file() and self.tmp.stat().st_size > 0
+
+    def finish(self, check=None) -> pathlib.Path:
+        """The render is done: ``check(tmp)`` (may raise), then the image into place."""
+        try:
+            if not self.written():
+                raise self.error(self.path, "Cycles wrote no image", None)
+            if check is not None:
+                check(self.tmp)
+            return self.pending.commit()
+        except BaseException:
+            self.pending.discard()
+            raise
+        finally:
+            self._restore()
+
+    def cancel(self) -> None:
+        self.pending.discard()
+        self._restore()
+
+    def _restore(self) -> None:
+        r = self.scene.render
+        r.filepath, r.use_file_extension = self._saved[0], self._saved[1]
+        try:
+            r.image_settings.file_format = self._saved[2]
+        except TypeError:
+            pass
+
+
+def render_failure(path, exc: RuntimeError, error=OutputError):
+    """The one-line error for a render Blender refused (e.g. "Out of memory")."""
+    reason = " ".join(str(exc).replace("Error:", " ").split())
+    return error(path, f"the render failed: {reason}",
+                 "lower the image size, terrain.subdivision_render, or use "
+                 'terrain.mesh = "adaptive"' if "memory" in reason.lower() else None)
+
+
 def render_to_file(scene, path, *, overwrite: bool = False, file_format: str | None = None,
                    around=None, on_temp=None, check=None, error=OutputError,
                    overwrite_fix: str = OVERWRITE_FIX) -> pathlib.Path:
@@ -52,40 +114,23 @@ def render_to_file(scene, path, *, overwrite: bool = False, file_format: str | N
     from a signal handler). ``check(tmp)``: inspects the finished image and raises if it is
     wrong. Errors name ``path`` through ``error(path, reason, fix)``.
     """
-    path = pathlib.Path(path)
-    r = scene.render
-    saved = (r.filepath, r.use_file_extension, r.image_settings.file_format)
+    target = RenderTarget(scene, path, overwrite=overwrite, file_format=file_format,
+                          error=error, overwrite_fix=overwrite_fix)
     try:
-        with atomic_output(path, overwrite, error=error, overwrite_fix=overwrite_fix) as tmp:
-            if on_temp is not None:
-                on_temp(tmp)
-            r.filepath = str(tmp)
-            r.use_file_extension = False        # the temporary name keeps the extension
-            if file_format is not None:
-                r.image_settings.file_format = file_format
-            with (around if around is not None else contextlib.nullcontext()):
-                try:
-                    status = bpy.ops.render.render(write_still=True, scene=scene.name)
-                except RuntimeError as exc:          # Blender reports e.g. "Out of memory"
-                    reason = " ".join(str(exc).replace("Error:", " ").split())
-                    raise error(path, f"the render failed: {reason}",
-                                "lower the image size, terrain.subdivision_render, or use "
-                                'terrain.mesh = "adaptive"' if "memory" in reason.lower()
-                                else None) from None
-            if "FINISHED" not in status:
-                raise error(path, f"the render did not finish ({', '.join(sorted(status))})",
-                            None)
-            if not tmp.is_file() or tmp.stat().st_size == 0:
-                raise error(path, "Cycles wrote no image", None)
-            if check is not None:
-                check(tmp)
-    finally:
-        r.filepath, r.use_file_extension = saved[0], saved[1]
-        try:
-            r.image_settings.file_format = saved[2]
-        except TypeError:
-            pass
-    return path
+        if on_temp is not None:
+            on_temp(target.tmp)
+        with (around if around is not None else contextlib.nullcontext()):
+            try:
+                status = bpy.ops.render.render(write_still=True, scene=scene.name)
+            except RuntimeError as exc:          # Blender reports e.g. "Out of memory"
+                raise render_failure(target.path, exc, error) from None
+        if "FINISHED" not in status:
+            raise error(target.path, f"the render did not finish ({', '.join(sorted(status))})",
+                        None)
+    except BaseException:
+        target.cancel()
+        raise
+    return target.finish(check)
 
 
 def save_blend(path, *, overwrite: bool = False, error=OutputError,

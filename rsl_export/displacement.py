@@ -54,15 +54,18 @@ class DisplacedTerrain:
     """The displacement bound, metres."""
     cols: int
     rows: int
-    cell_m: float
+    cell_xy_m: tuple
+    """(east-west, north-south) spacing of the samples, metres."""
 
     def shader_request(self) -> str:
         """The ``Displacement`` request (the texture's name and the map's geometry)."""
-        x0 = -(self.cols - 1) / 2.0 * self.cell_m
-        y1 = (self.rows - 1) / 2.0 * self.cell_m
+        dx, dy = self.cell_xy_m
+        x0 = -(self.cols - 1) / 2.0 * dx
+        y1 = (self.rows - 1) / 2.0 * dy
         return (f'Displacement "{SHADER_NAME}" "string map" ["{HEIGHTS_TEXTURE}"] '
                 f'"float cols" [{self.cols}] "float rows" [{self.rows}] '
-                f'"float cell" [{format_float(self.cell_m)}] "float x0" [{format_float(x0)}] '
+                f'"float cellx" [{format_float(dx)}] "float celly" [{format_float(dy)}] '
+                f'"float x0" [{format_float(x0)}] '
                 f'"float y1" [{format_float(y1)}]')
 
     def bound_request(self) -> str:
@@ -88,7 +91,7 @@ def displaced_terrain(scene, heightmap: Heightmap) -> DisplacedTerrain | None:
     while bound > clear and step > 1:
         step = max(1, -(-step // 2))
         bound = displacement_bound(heightmap, step, fine=fine)
-    return DisplacedTerrain(step, bound, cols, rows, float(heightmap.cell_size_m))
+    return DisplacedTerrain(step, bound, cols, rows, heightmap.cell_xy_m)
 
 
 def _kept(n: int, step: int) -> np.ndarray:
@@ -157,7 +160,8 @@ def heights_shader(scene_name: str, version: str) -> str:
         f"/* rtc_heights.sl -- written by RTC Terrain {version} for \"{scene_name}\".",
         " * Displaces the coarse patch mesh to the uniform cubic B-spline of the heights:",
         " * map = rtc_heights.tex (z above the lowest sample, row 0 = north), the samples",
-        " * cols x rows at cell metres, x0 = the west column's x, y1 = the north row's y. */",
+        " * cols x rows at cellx (east-west) x celly (north-south) metres, x0 = the west",
+        " * column's x, y1 = the north row's y. */",
         "",
         "float rtc_bspline_w(float t; float k)",
         "{",
@@ -179,12 +183,12 @@ def heights_shader(scene_name: str, version: str) -> str:
         "    return w;",
         "}",
         "",
-        "displacement rtc_heights(string map = \"\"; float cols = 2, rows = 2, cell = 1, x0 = 0,",
-        "                         y1 = 0)",
+        "displacement rtc_heights(string map = \"\"; float cols = 2, rows = 2, cellx = 1,",
+        "                         celly = 1, x0 = 0, y1 = 0)",
         "{",
         "    point Po = transform(\"object\", P);",
-        "    float c = (xcomp(Po) - x0) / cell;",
-        "    float r = (y1 - ycomp(Po)) / cell;",
+        "    float c = (xcomp(Po) - x0) / cellx;",
+        "    float r = (y1 - ycomp(Po)) / celly;",
         "    float c0 = floor(c);",
         "    float r0 = floor(r);",
         "    float fc = c - c0;",
@@ -208,7 +212,7 @@ def heights_shader(scene_name: str, version: str) -> str:
         "    }",
         "    P = transform(\"object\", \"current\", point(xcomp(Po), ycomp(Po), z));",
         "    /* the surface's own smooth normal: (-dz/dx, -dz/dy, 1), rows run southwards */",
-        "    normal No = normal(-dzdc / cell, dzdr / cell, 1);",
+        "    normal No = normal(-dzdc / cellx, dzdr / celly, 1);",
         "    N = normalize(ntransform(\"object\", \"current\", No));",
         "}",
         "",

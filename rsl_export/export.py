@@ -84,7 +84,8 @@ def _as_heightmap(heightmap, scene: Scene) -> Heightmap:
     if isinstance(heightmap, Heightmap):
         return heightmap
     arr = np.asarray(heightmap)
-    return Heightmap(arr, float(scene.terrain.cell_size_m or 1.0), source="array", format="array")
+    return Heightmap(arr, float(scene.terrain.cell_size_m or 1.0), source="array", format="array",
+                     cell_size_y_m=scene.terrain.cell_size_y_m)
 
 
 def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:

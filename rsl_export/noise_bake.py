@@ -138,7 +138,7 @@ def bspline_heights(heightmap: Heightmap, xs: np.ndarray, ys: np.ndarray) -> np.
     h = np.asarray(heightmap.heights, dtype=np.float64)
     h = h - h.min()
     rows, cols = h.shape
-    cell = float(heightmap.cell_size_m)
+    dx, dy = heightmap.cell_xy_m
     # control grid with the phantom ring, rows north → south like the heightmap
     c = np.empty((rows + 2, cols + 2))
     c[1:-1, 1:-1] = h
@@ -147,8 +147,8 @@ def bspline_heights(heightmap: Heightmap, xs: np.ndarray, ys: np.ndarray) -> np.
     c[:, 0] = 2 * c[:, 1] - c[:, 2]
     c[:, -1] = 2 * c[:, -2] - c[:, -3]
     # parameter: sample j sits at the start of span j (phantom ring first), x linear in u
-    u = np.clip(np.asarray(xs, dtype=np.float64) / cell + (cols - 1) / 2.0, 0.0, cols - 1.0)
-    v = np.clip((rows - 1) / 2.0 - np.asarray(ys, dtype=np.float64) / cell, 0.0, rows - 1.0)
+    u = np.clip(np.asarray(xs, dtype=np.float64) / dx + (cols - 1) / 2.0, 0.0, cols - 1.0)
+    v = np.clip((rows - 1) / 2.0 - np.asarray(ys, dtype=np.float64) / dy, 0.0, rows - 1.0)
     iu, wu = _bspline_weights(u, cols - 1)
     iv, wv = _bspline_weights(v, rows - 1)
     tmp = sum(wu[None, :, k] * c[:, iu + k] for k in range(4))          # (rows+2, len(xs))

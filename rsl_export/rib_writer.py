@@ -171,16 +171,16 @@ def control_point_grid(heightmap: Heightmap, decimate: int = 1):
 
     Returns ``xs`` (float32, west → east), ``ys`` (float32, south → north),
     the kept row indices in south → north order and the kept column indices.
-    x = (col − (cols−1)/2)·cell, y = ((rows−1)/2 − row)·cell as the reference
+    x = (col − (cols−1)/2)·dx, y = ((rows−1)/2 − row)·dy as the reference
     computes them; decimation keeps every ``decimate``-th sample and the last
     (``terrain.decimate``), at their true positions.
     """
     rows, cols = heightmap.heights.shape
-    cell = float(heightmap.cell_size_m)
+    dx, dy = heightmap.cell_xy_m
     ci = _kept(cols, decimate)
     ri = _kept(rows, decimate)[::-1]                  # south → north
-    xs = ((ci - (cols - 1) / 2.0) * cell).astype(np.float32)
-    ys = (((rows - 1) / 2.0 - ri) * cell).astype(np.float32)
+    xs = ((ci - (cols - 1) / 2.0) * dx).astype(np.float32)
+    ys = (((rows - 1) / 2.0 - ri) * dy).astype(np.float32)
     return xs, ys, ri, ci
 
 
@@ -482,17 +482,17 @@ def write_fine_windows(w, heightmap: Heightmap, windows, *, cull: ViewCull, inde
     if not windows:
         return stats
     rows, cols = heightmap.heights.shape
-    cell = float(heightmap.cell_size_m)
+    dx, dy = heightmap.cell_xy_m
     win = np.asarray(windows, dtype=np.float64)
-    x_west = -(cols - 1) / 2.0 * cell
-    y_north = (rows - 1) / 2.0 * cell
-    c_lo = max(0, int(np.floor((win[:, 0].min() - x_west) / cell)))
-    c_hi = min(cols - 1, int(np.ceil((win[:, 1].max() - x_west) / cell)))
-    r_lo = max(0, int(np.floor((y_north - win[:, 3].max()) / cell)))     # north row
-    r_hi = min(rows - 1, int(np.ceil((y_north - win[:, 2].min()) / cell)))
+    x_west = -(cols - 1) / 2.0 * dx
+    y_north = (rows - 1) / 2.0 * dy
+    c_lo = max(0, int(np.floor((win[:, 0].min() - x_west) / dx)))
+    c_hi = min(cols - 1, int(np.ceil((win[:, 1].max() - x_west) / dx)))
+    r_lo = max(0, int(np.floor((y_north - win[:, 3].max()) / dy)))     # north row
+    r_hi = min(rows - 1, int(np.ceil((y_north - win[:, 2].min()) / dy)))
     lowest = float(np.min(heightmap.heights))
-    xs = _axis_window(cols, c_lo, c_hi, (np.arange(cols) - (cols - 1) / 2.0) * cell)
-    ys_n = _axis_window(rows, r_lo, r_hi, ((rows - 1) / 2.0 - np.arange(rows)) * cell)
+    xs = _axis_window(cols, c_lo, c_hi, (np.arange(cols) - (cols - 1) / 2.0) * dx)
+    ys_n = _axis_window(rows, r_lo, r_hi, ((rows - 1) / 2.0 - np.arange(rows)) * dy)
     ridx = np.arange(max(0, r_lo - 1), min(rows - 1, r_hi + 1) + 1)
     cidx = np.arange(max(0, c_lo - 1), min(cols - 1, c_hi + 1) + 1)
     z = heightmap.heights[np.ix_(ridx, cidx)].astype(np.float64) - lowest

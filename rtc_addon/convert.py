@@ -40,8 +40,8 @@ from .properties import COLOUR_PROPS, EXACT_KEY, params_attr, updates_suspended
 
 UI_ATTR = "_rtc_ui"
 
-_TERRAIN_SPECIAL = ("path", "format", "generator", "cell_size_m", "elevation_range_m",
-                    "raw_width")
+_TERRAIN_SPECIAL = ("path", "format", "generator", "cell_size_m", "cell_size_y_m",
+                    "elevation_range_m", "raw_width", "byte_order")
 
 # --------------------------------------------------------------------------
 # Floats: single precision in Blender, doubles in the model
@@ -337,12 +337,23 @@ def _store_terrain(tp, spec: TerrainSpec, keep_generator: bool = False) -> None:
     tp.use_cell_size = spec.cell_size_m is not None
     tp.cell_size_m = float(spec.cell_size_m) if spec.cell_size_m is not None else 1.0
     exact["cell_size_m"] = float(tp.cell_size_m if spec.cell_size_m is None else spec.cell_size_m)
+    tp.use_cell_size_y = spec.cell_size_y_m is not None
+    tp.cell_size_y_m = float(spec.cell_size_y_m) if spec.cell_size_y_m is not None else 1.0
+    exact["cell_size_y_m"] = float(tp.cell_size_y_m if spec.cell_size_y_m is None
+                                   else spec.cell_size_y_m)
     tp.use_elevation_range = spec.elevation_range_m is not None
     rng = [float(v) for v in spec.elevation_range_m] if spec.elevation_range_m is not None else [0.0, 100.0]
     tp.elevation_range_m = rng
     exact["elevation_range_m"] = rng
     tp.raw_width = int(spec.raw_width) if spec.raw_width is not None else 0
+    tp.byte_order = spec.byte_order or "AUTO"
     _store(tp, spec, skip=_TERRAIN_SPECIAL, exact=exact)
+
+
+def camera_to_props(camera, cam_props) -> None:
+    """Write a model CameraSpec into an RTC_CameraSettings (no update callbacks run)."""
+    with updates_suspended():
+        _store(cam_props, camera)
 
 
 def generator_spec(gen_props) -> GeneratorSpec:
@@ -367,9 +378,12 @@ def _load_terrain(tp) -> TerrainSpec:
         format=None if tp.format == "AUTO" else tp.format,
         generator=gen,
         cell_size_m=_read_float(tp, "cell_size_m", exact) if tp.use_cell_size else None,
+        cell_size_y_m=(_read_float(tp, "cell_size_y_m", exact)
+                       if tp.use_cell_size and tp.use_cell_size_y else None),
         elevation_range_m=(_read_float(tp, "elevation_range_m", exact)
                            if tp.use_elevation_range else None),
         raw_width=int(tp.raw_width) if tp.raw_width > 0 else None,
+        byte_order=None if tp.byte_order == "AUTO" else tp.byte_order,
         **kwargs)
 
 

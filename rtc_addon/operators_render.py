@@ -16,11 +16,32 @@ import bpy
 from bpy.props import StringProperty
 
 from ..terrain_model.errors import OutputError, RTCError
+from .progress import progress
 from .properties import _BLEND_RELATIVE
 from .operators_terrain import absolute, model_scene, settings
 
 #: The sidebar's words for "allow replacing the output".
 OVERWRITE_FIX = "tick Overwrite to replace it"
+#: Where ``//`` points while the .blend has never been saved (Blender itself would use
+#: the temporary folder, which a user cannot find again): a folder in the home folder.
+UNSAVED_FOLDER = "RTC Terrain"
+
+
+def unsaved_folder() -> pathlib.Path:
+    """The folder ``//`` means in an unsaved file: ``~/RTC Terrain`` (not created here)."""
+    return pathlib.Path.home() / UNSAVED_FOLDER
+
+
+def output_path(raw: str) -> tuple[pathlib.Path, str]:
+    """The absolute path an output setting names, and a remark for the user ("" if none).
+
+    ``//`` is the .blend's folder; in a file that was never saved it is
+    :func:`unsaved_folder` (said in the remark, so the user finds the file)."""
+    if raw.startswith("//") and not bpy.data.filepath:
+        base = unsaved_folder()
+        return (pathlib.Path(base, raw[2:].lstrip("/\\")),
+                f" (the .blend is not saved yet, so // is {base})")
+    return pathlib.Path(absolute(raw)), ""
 
 
 def _scene_poll(cls, context, what):
@@ -50,7 +71,9 @@ def build(context, *, samples=None, resolution=None):
     from ..terrain_model.scene import validate_scene
 
     validate_scene(spec)
-    result = build_scene(spec, context.scene, samples=samples, resolution=resolution)  # rolls back
+    with progress(context, "building the scene", 1):
+        result = build_scene(spec, context.scene, samples=samples,
+                             resolution=resolution)  # rolls back
     obj = _terrain_of(result)
     if obj is not None:
         props.terrain_object = obj
@@ -95,6 +118,16 @@ class RTC_OT_build_terrain(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _make_folder(path: pathlib.Path) -> None:
+    """The output's folder exists afterwards (``path`` itself must not be a folder)."""
+    if path.is_dir():
+        raise OutputError(path, "is a folder", "choose a file name")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(path, f"cannot create its folder: {exc.strerror or exc}") from None
+
+
 def render_to_file(context, path: pathlib.Path, overwrite: bool) -> pathlib.Path:
     """Render the context scene with Cycles into ``path`` atomically (as ``rtc render`` does:
     ``node_groups.render_file``), in the format its extension names; creates its folder."""
@@ -102,12 +135,7 @@ def render_to_file(context, path: pathlib.Path, overwrite: bool) -> pathlib.Path
     from ..node_groups.render_file import render_to_file as render_scene_to_file
 
     fmt = image_format_for(path)
-    if path.is_dir():
-        raise OutputError(path, "is a folder", "choose a file name")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(path, f"cannot create its folder: {exc.strerror or exc}") from None
+    _make_folder(path)
     return render_scene_to_file(context.scene, path, overwrite=overwrite, file_format=fmt,
                                 overwrite_fix=OVERWRITE_FIX)
 
@@ -134,12 +162,7 @@ class RTC_OT_render_image(bpy.types.Operator):
 
     def execute(self, context):
         props = context.scene.rtc
-        raw = self.filepath or props.render_filepath
-        if raw.startswith("//") and not bpy.data.filepath:
-            self.report({"ERROR"}, f"The output {raw!r} is relative to the .blend file, which is "
-                                   "not saved yet: save it or choose an absolute path")
-            return {"CANCELLED"}
-        path = pathlib.Path(absolute(raw))
+        path, remark = output_path(self.filepath or props.render_filepath)
         try:
             result = build(context)
             _report_warnings(self, result)
@@ -147,8 +170,93 @@ class RTC_OT_render_image(bpy.types.Operator):
         except (RTCError, OSError) as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Rendered {path}")
+        self.report({"INFO"}, f"Rendered {path}{remark}")
         return {"FINISHED"}
+
+    # In the interface: Blender's own render job (the render window's progress, Esc cancels),
+    # into the same atomic target; the image moves into place when the job has written it.
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        from ..node_groups.render_file import RenderTarget, image_format_for, render_failure
+
+        props = context.scene.rtc
+        path, self._remark = output_path(self.filepath or props.render_filepath)
+        try:
+            result = build(context)
+            _report_warnings(self, result)
+            _make_folder(path)
+            self._target = RenderTarget(context.scene, path, overwrite=props.render_overwrite,
+                                        file_format=image_format_for(path),
+                                        overwrite_fix=OVERWRITE_FIX)
+        except (RTCError, OSError) as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self._events = []
+        self._handlers = ((bpy.app.handlers.render_complete, self._on_complete),
+                          (bpy.app.handlers.render_cancel, self._on_cancel))
+        for handlers, func in self._handlers:
+            handlers.append(func)
+        try:
+            bpy.ops.render.render("INVOKE_DEFAULT", write_still=True)
+        except RuntimeError as exc:
+            self._stop(context)
+            self._target.cancel()
+            self.report({"ERROR"}, str(render_failure(path, exc)))
+            return {"CANCELLED"}
+        self._ticks = 0
+        self._timer = context.window_manager.event_timer_add(0.2, window=context.window)
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _on_complete(self, *_args):
+        self._events.append("complete")
+
+    def _on_cancel(self, *_args):
+        self._events.append("cancel")
+
+    def _stop(self, context):
+        for handlers, func in getattr(self, "_handlers", ()):
+            if func in handlers:
+                handlers.remove(func)
+        timer = getattr(self, "_timer", None)
+        if timer is not None:
+            context.window_manager.event_timer_remove(timer)
+            self._timer = None
+
+    def modal(self, context, event):
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        self._ticks += 1
+        running = bpy.app.is_job_running("RENDER")
+        if "cancel" in self._events or (not running and not self._events
+                                        and not self._target.written()):
+            if running and self._ticks < 50:
+                return {"PASS_THROUGH"}
+            self._stop(context)
+            self._target.cancel()
+            self.report({"WARNING"}, "Render cancelled: nothing was written")
+            return {"CANCELLED"}
+        if running:
+            return {"PASS_THROUGH"}                 # still rendering
+        self._idle = getattr(self, "_idle", 0) + 1
+        if not self._target.written() and self._idle < 25:
+            return {"PASS_THROUGH"}                 # writing the image (finish() says if not)
+        self._stop(context)
+        try:
+            path = self._target.finish()
+        except RTCError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Rendered {path}{self._remark}")
+        return {"FINISHED"}
+
+    def cancel(self, context):
+        self._stop(context)
+        target = getattr(self, "_target", None)
+        if target is not None:
+            target.cancel()
 
 
 class RTC_OT_export_rsl(bpy.types.Operator):
@@ -180,24 +288,23 @@ class RTC_OT_export_rsl(bpy.types.Operator):
             self.report({"ERROR"}, f"The RSL exporter is not available: {err}")
             return {"CANCELLED"}
         props = context.scene.rtc
-        raw = self.directory or props.export_dir
-        if raw.startswith("//") and not bpy.data.filepath:
-            self.report({"ERROR"}, f"The folder {raw!r} is relative to the .blend file, which is "
-                                   "not saved yet: save it or choose an absolute folder")
-            return {"CANCELLED"}
-        out = pathlib.Path(absolute(raw))
+        out, remark = output_path(self.directory or props.export_dir)
         try:
-            result = export_renderman(model_scene(props), out, overwrite=props.export_overwrite,
-                                      render=props.export_render, noise=props.export_noise)
+            with progress(context, "exporting RSL/RIB" + (" and rendering with Aqsis"
+                                                          if props.export_render else ""), 1):
+                result = export_renderman(model_scene(props), out,
+                                          overwrite=props.export_overwrite,
+                                          render=props.export_render, noise=props.export_noise)
         except (RTCError, OSError) as err:
             panel = getattr(err, "panel_message", None)
             self.report({"ERROR"}, panel() if panel is not None else str(err))
             return {"CANCELLED"}
         if result.image is not None:
             self.report({"INFO"}, f"Exported {len(result.files)} files into {out} and rendered "
-                                  f"{result.image.name} with Aqsis ({result.render_seconds:.1f} s)")
+                                  f"{result.image.name} with Aqsis ({result.render_seconds:.1f} s)"
+                                  f"{remark}")
         else:
-            self.report({"INFO"}, f"Exported {len(result.files)} files into {out}")
+            self.report({"INFO"}, f"Exported {len(result.files)} files into {out}{remark}")
         return {"FINISHED"}
 
 

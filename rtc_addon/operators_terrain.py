@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import pathlib
 import random
+import textwrap
 
 import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
@@ -22,9 +23,10 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from ..terrain_model.errors import RTCError
-from ..terrain_model.heightmap_io import FORMATS, detect_format
+from ..terrain_model.heightmap_io import FORMATS, detect_format, file_metadata
 from ..terrain_model.scene import Scene, TerrainSpec
 from . import convert
+from .progress import progress
 
 #: Name of the terrain object (and mesh) the add-on builds.
 TERRAIN_NAME = "RTC Terrain"
@@ -89,10 +91,81 @@ def build_mesh(context, heightmap, props, decimation=(1, 0.0)) -> tuple:
         if len(obj.data.materials) and obj.data.materials[0] is not None:
             assign_material(obj, obj.data.materials[0])      # (re)attach or drop displacement
     props.terrain_object = obj
+    _select_only(context, obj)
     from . import preview_overlay
 
     preview_overlay.on_terrain_rebuilt(context)
     return obj, notes
+
+
+def _select_only(context, obj) -> None:
+    """Like an importer: the new terrain is the one selected and active object."""
+    view_layer = getattr(context, "view_layer", None)
+    if view_layer is None:
+        return
+    try:
+        for other in list(view_layer.objects.selected):
+            other.select_set(False, view_layer=view_layer)
+        obj.select_set(True, view_layer=view_layer)
+        view_layer.objects.active = obj
+    except RuntimeError:        # not in this view layer (an excluded collection)
+        pass
+
+
+def frame_camera_on(context, props, heightmap, terrain_object) -> None:
+    """Frame Terrain: put the scene camera (``props.camera`` and the RTC camera object) where
+    it shows the whole ``heightmap`` from a pleasant oblique angle, and let the 3D views see
+    all of it (clip end beyond its far side)."""
+    from ..node_groups.scene_setup import setup_camera
+    from ..terrain_model.framing import frame_camera
+
+    spec = model_scene(props)
+    aspect = max(int(props.image.width), 1) / max(int(props.image.height), 1)
+    spec.camera = frame_camera(heightmap, spec.camera, aspect=aspect)
+    convert.camera_to_props(spec.camera, props.camera)
+    props.camera_source = "AUTO"
+    setup_camera(spec, heightmap, context.scene, terrain_object=terrain_object)
+    fit_viewports(context, heightmap, terrain_object)
+
+
+def fit_viewports(context, heightmap, terrain_object=None) -> None:
+    """Every 3D view's clip end reaches past the whole terrain (a 2 km DEM is otherwise cut
+    off by the default 1 km; its clip start grows in proportion, so depth stays precise),
+    and, given the terrain object, each view (not looking through a camera) frames it."""
+    ex, ey = heightmap.extent_m
+    far = 4.0 * max(ex, ey, heightmap.range_m, 1.0)
+    for win in getattr(context.window_manager, "windows", ()):
+        if win.screen is None:
+            continue
+        for area in win.screen.areas:
+            space = area.spaces.active
+            if area.type != "VIEW_3D" or space is None:
+                continue
+            if space.clip_end < far:
+                space.clip_start = max(space.clip_start, far * 1e-5)
+                space.clip_end = far
+            region = next((r for r in area.regions if r.type == "WINDOW"), None)
+            if (terrain_object is None or region is None or space.region_3d is None
+                    or space.region_3d.view_perspective == "CAMERA"):
+                continue
+            if not terrain_object.select_get():
+                continue
+            with context.temp_override(window=win, area=area, region=region):
+                bpy.ops.view3d.view_selected(use_all_regions=False)
+
+
+def frame_after_new_terrain(context, props, heightmap, obj, *, imported: bool) -> list:
+    """Frame the camera on a new terrain unless it was set on purpose; notes for the user.
+
+    ``camera_source``: "AUTO" (framed before) → framed; "FILE" (from a scene file) → kept
+    for a regenerated terrain, framed for an imported heightmap (the file's camera was for
+    its own terrain); "USER" (edited by hand) → kept."""
+    source = props.camera_source
+    if source == "AUTO" or (imported and source == "FILE"):
+        frame_camera_on(context, props, heightmap, obj)
+        return ["Camera framed on the terrain (Camera › Frame Terrain does it again)"]
+    fit_viewports(context, heightmap, obj)
+    return []
 
 
 def _decimate_rms(heightmap) -> tuple:
@@ -127,10 +200,25 @@ class RTC_OT_new_scene(bpy.types.Operator):
 
     def execute(self, context):
         convert.scene_to_props(Scene(), context.scene.rtc)
+        context.scene.rtc.camera_source = "AUTO"
         from . import preview_overlay
 
         preview_overlay.on_settings_changed(context)
         return {"FINISHED"}
+
+
+def load_scene_file(context, path) -> Scene:
+    """Read a scene file into the context scene's RTC settings (its camera counts as set on
+    purpose); returns the model scene. Raises RTCError."""
+    from ..terrain_model.scene_io import load_scene
+
+    scene = load_scene(path)
+    convert.scene_to_props(scene, context.scene.rtc)
+    context.scene.rtc.camera_source = "FILE"
+    from . import preview_overlay
+
+    preview_overlay.on_settings_changed(context)
+    return scene
 
 
 class RTC_OT_load_scene(bpy.types.Operator, ImportHelper):
@@ -151,17 +239,11 @@ class RTC_OT_load_scene(bpy.types.Operator, ImportHelper):
         return True
 
     def execute(self, context):
-        from ..terrain_model.scene_io import load_scene
-
         try:
-            scene = load_scene(self.filepath)
+            scene = load_scene_file(context, self.filepath)
         except RTCError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        convert.scene_to_props(scene, context.scene.rtc)
-        from . import preview_overlay
-
-        preview_overlay.on_settings_changed(context)
         self.report({"INFO"}, f"Loaded {scene.name!r} from {self.filepath}")
         return {"FINISHED"}
 
@@ -236,6 +318,34 @@ _FORMAT_ITEMS = [("AUTO", "Auto", "From the file extension")] + [
                                                  "Terragen .ter", "Image (PNG/TIFF/EXR)"))]
 
 
+#: The import dialog's label of each loader option a HeightmapError can name (``field``).
+IMPORT_FIELDS = {"width": "Width", "bits": "Bits", "byte_order": "Byte Order",
+                 "cell_size_m": "Cell Size", "cell_size_y_m": "N-S Cell",
+                 "elevation_range_m": "Elevation Range", "height_scale": "Height Scale",
+                 "nodata": "No-Data", "format": "Format"}
+
+
+def import_message(err: RTCError) -> str:
+    """An import error in the dialog's words: a loader option it names becomes the dialog's
+    field, with the values that would do ("set Width to 87 or 61")."""
+    field = getattr(err, "field", None)
+    if field not in IMPORT_FIELDS:
+        return str(err)
+    label = IMPORT_FIELDS[field]
+    choices = " or ".join(f"{c:g}" if isinstance(c, float) else str(c)
+                          for c in getattr(err, "choices", ()))
+    fix = f"set {label} to {choices}" if choices else f"change {label}"
+    return f"{err.path}: {err.reason} ({fix} in the import options)"
+
+
+def _chosen_path(op) -> str:
+    """The file the import operator (or its file browser) has chosen, or ""."""
+    files, folder = getattr(op, "files", None), getattr(op, "directory", "")
+    if files and folder and files[0].name:
+        return os.path.join(folder, files[0].name)
+    return op.filepath
+
+
 class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
     """Import a heightmap (RAW, SRTM .hgt, Terragen .ter, PNG/TIFF/EXR) as the RTC terrain"""
 
@@ -252,21 +362,29 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
     bits: EnumProperty(name="Bits", description="Sample size of a .raw file",
                        items=[("AUTO", "Auto", "8-bit for .raw/.r8, 16-bit for .r16"),
                               ("8", "8-bit", ""), ("16", "16-bit", "")], default="AUTO")
-    width: IntProperty(name="Width", description="Samples a row of a RAW file (0 = square)",
-                       default=0, min=0, max=1 << 20)
+    width: IntProperty(name="Width", description="Samples a row of a RAW file (0 = from its "
+                       "sidecar .json/.hdr, else square)", default=0, min=0, max=1 << 20)
     byte_order: EnumProperty(name="Byte Order", description="16-bit RAW only",
-                             items=[("little", "Little-Endian", ""), ("big", "Big-Endian", "")],
-                             default="little")
+                             items=[("AUTO", "Auto", "From the file's sidecar (ENVI .hdr), "
+                                     "else little-endian"),
+                                    ("little", "Little-Endian", ""), ("big", "Big-Endian", "")],
+                             default="AUTO")
     flip_ns: BoolProperty(name="Flip N/S",
                           description="Swap north and south (Terragen's RAW orientation)",
                           default=False)
     height_scale: FloatProperty(name="Height Scale", description="metres = native × scale",
                                 default=1.0, min=1e-9, soft_max=100.0, precision=4)
     use_cell_size: BoolProperty(name="Set Cell Size",
-                                description="Set the horizontal spacing (else the format's own)",
+                                description="Set the horizontal spacing (else the file's own: "
+                                "SRTM and GeoTIFF from their geography, 1 m for RAW)",
                                 default=False)
-    cell_size_m: FloatProperty(name="Cell Size", description="Horizontal spacing, metres",
+    cell_size_m: FloatProperty(name="Cell Size", description="East-west spacing (and north-south "
+                               "unless N-S Cell is set), metres",
                                default=1.0, min=1e-9, soft_max=100.0, precision=3)
+    use_cell_size_y: BoolProperty(name="N-S Cell", description="Set a different north-south "
+                                  "spacing (non-square cells)", default=False)
+    cell_size_y_m: FloatProperty(name="N-S Cell", description="North-south spacing, metres",
+                                 default=1.0, min=1e-9, soft_max=100.0, precision=3)
     use_elevation_range: BoolProperty(name="Elevation Range",
                                       description="Map the integer range linearly to lo..hi metres",
                                       default=False)
@@ -299,6 +417,13 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
+        path = _chosen_path(self)
+        meta = file_metadata(path) if path else ""
+        if meta:                         # what the file's own metadata sets (options left unset)
+            box = layout.box()
+            box.label(text="From the file", icon="INFO")
+            for line in textwrap.wrap(meta, 36)[:4]:
+                box.label(text=line)
         layout.prop(self, "format")
         col = layout.column(heading="RAW")
         col.prop(self, "bits")
@@ -311,6 +436,12 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
         sub = row.row()
         sub.active = self.use_cell_size
         sub.prop(self, "cell_size_m", text="")
+        if self.use_cell_size:
+            row = layout.row(heading="N-S Cell")
+            row.prop(self, "use_cell_size_y", text="")
+            sub = row.row()
+            sub.active = self.use_cell_size_y
+            sub.prop(self, "cell_size_y_m", text="")
         row = layout.row(heading="Elevation Range")
         row.prop(self, "use_elevation_range", text="")
         sub = row.row()
@@ -320,9 +451,7 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
         layout.prop(self, "decimate")
 
     def _path(self) -> str:
-        if self.files and self.directory and self.files[0].name:
-            return os.path.join(self.directory, self.files[0].name)
-        return self.filepath
+        return _chosen_path(self)
 
     def terrain_spec(self, props) -> TerrainSpec:
         path = absolute(self._path())
@@ -335,11 +464,14 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
         return TerrainSpec(
             path=path, format=fmt, generator=None,
             cell_size_m=float(self.cell_size_m) if self.use_cell_size else None,
+            cell_size_y_m=(float(self.cell_size_y_m)
+                           if self.use_cell_size and self.use_cell_size_y else None),
             height_scale=float(self.height_scale),
             elevation_range_m=(tuple(float(v) for v in self.elevation_range_m)
                                if self.use_elevation_range else None),
             raw_width=int(self.width) if self.width > 0 else None,
-            byte_order=self.byte_order, flip_ns=bool(self.flip_ns), nodata=self.nodata,
+            byte_order=None if self.byte_order == "AUTO" else self.byte_order,
+            flip_ns=bool(self.flip_ns), nodata=self.nodata,
             subdivision_viewport=int(t.subdivision_viewport),
             subdivision_render=int(t.subdivision_render), decimate=int(self.decimate))
 
@@ -350,14 +482,19 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
         if not self._path():
             self.report({"ERROR"}, "No heightmap file chosen")
             return {"CANCELLED"}
-        try:
-            spec = self.terrain_spec(props)
-            heightmap = load_terrain(Scene(terrain=spec))
-            obj, notes = build_mesh(context, heightmap, props, _decimate_rms(heightmap))
-        except RTCError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
-        store_terrain_spec(props, spec)
+        with progress(context, f"importing {os.path.basename(self._path())}", 3) as step:
+            try:
+                spec = self.terrain_spec(props)
+                step(0, "reading the file")
+                heightmap = load_terrain(Scene(terrain=spec))
+                step(1, "building the mesh")
+                obj, notes = build_mesh(context, heightmap, props, _decimate_rms(heightmap))
+            except RTCError as err:
+                self.report({"ERROR"}, import_message(err))
+                return {"CANCELLED"}
+            store_terrain_spec(props, spec)
+            step(2, "framing the camera")
+            notes += frame_after_new_terrain(context, props, heightmap, obj, imported=True)
         for note in heightmap.notes + notes:
             self.report({"INFO"}, note)
         self.report({"INFO"}, f"Imported {heightmap.cols}×{heightmap.rows} samples from "
@@ -398,16 +535,19 @@ class RTC_OT_generate_terrain(bpy.types.Operator):
         t = props.terrain
         if self.new_seed:
             t.generator.seed = random.randrange(0, 2**31 - 1)
-        try:
-            scene = model_scene(props)
-            scene.terrain.path = None
-            scene.terrain.format = None
-            scene.terrain.generator = convert.generator_spec(t.generator)
-            heightmap = load_terrain(scene)
-            obj, notes = build_mesh(context, heightmap, props, _decimate_rms(heightmap))
-        except RTCError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        with progress(context, f"generating {t.generator.kind}", 2) as step:
+            try:
+                scene = model_scene(props)
+                scene.terrain.path = None
+                scene.terrain.format = None
+                scene.terrain.generator = convert.generator_spec(t.generator)
+                heightmap = load_terrain(scene)
+                step(1, "building the mesh")
+                obj, notes = build_mesh(context, heightmap, props, _decimate_rms(heightmap))
+            except RTCError as err:
+                self.report({"ERROR"}, str(err))
+                return {"CANCELLED"}
+            notes += frame_after_new_terrain(context, props, heightmap, obj, imported=False)
         t.path = ""
         t.format = "AUTO"
         t.use_generator = True
@@ -437,6 +577,39 @@ class RTC_OT_reset_generator_params(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class RTC_OT_frame_terrain(bpy.types.Operator):
+    """Move the camera so that the whole terrain is in view, from the south-south-west looking
+    28° down (the field of view is kept)"""
+
+    bl_idname = "rtc.frame_terrain"
+    bl_label = "Frame Terrain"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        scene = getattr(context, "scene", None)
+        if scene is None or not len(scene.rtc.layers):
+            cls.poll_message_set("The scene has no RTC settings yet: press New Scene first")
+            return False
+        return True
+
+    def execute(self, context):
+        from ..terrain_model.terrain import load_terrain
+
+        props = settings(context)
+        try:
+            heightmap = load_terrain(model_scene(props))
+        except RTCError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        frame_camera_on(context, props, heightmap, props.terrain_object)
+        cam = props.camera
+        self.report({"INFO"}, f"Camera at ({cam.x_m:.0f}, {cam.y_m:.0f}) m, "
+                              f"{cam.height_above_terrain_m:.0f} m above the ground, looking "
+                              f"{cam.pitch_deg:.0f}° down")
+        return {"FINISHED"}
+
+
 classes = (
     RTC_OT_new_scene,
     RTC_OT_load_scene,
@@ -444,4 +617,5 @@ classes = (
     RTC_OT_import_heightmap,
     RTC_OT_generate_terrain,
     RTC_OT_reset_generator_params,
+    RTC_OT_frame_terrain,
 )

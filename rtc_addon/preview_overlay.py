@@ -35,7 +35,7 @@ from ..terrain_model.colour import srgb_to_linear
 from ..terrain_model.layers import iter_preorder
 from ..terrain_model.plan import plan_scene
 from ..terrain_model.preview import CoverageCache, coverage_overlay
-from ..terrain_model.reference import grid_points_normals, mask_term
+from ..terrain_model.reference import grid_points_normals, mask_term, turbulence
 from .convert import props_to_root
 
 log = logging.getLogger(__name__)
@@ -76,10 +76,16 @@ def _grid_shape(obj):
     return rows, cols
 
 
+def _cells(obj) -> tuple:
+    """(east-west, north-south) spacing of the terrain's samples, metres."""
+    dx = float(obj.get("rtc_cell_size_m", 1.0))
+    return dx, float(obj.get("rtc_cell_size_y_m", dx))
+
+
 def _cache_key(obj):
     mesh = obj.data
     return (obj.name, mesh.name, mesh.session_uid, len(mesh.vertices),
-            float(obj.get("rtc_cell_size_m", 1.0)), float(obj.get("rtc_range_m", 0.0)),
+            _cells(obj), float(obj.get("rtc_range_m", 0.0)),
             float(obj.get("rtc_min_elevation_m", 0.0)), float(obj.get("rtc_max_elevation_m", 0.0)))
 
 
@@ -94,11 +100,11 @@ def _terrain_cache(obj) -> dict:
     co = np.empty(rows * cols * 3, np.float32)
     mesh.attributes["position"].data.foreach_get("vector", co)
     z = co.reshape(rows, cols, 3)[:, :, 2]
-    cell = float(obj.get("rtc_cell_size_m", 1.0))
-    points, normals = grid_points_normals(z, cell)
+    dx, dy = _cells(obj)
+    points, normals = grid_points_normals(z, dx, dy)
     cache = CoverageCache(points.reshape(-1, 3), normals.reshape(-1, 3))
     range_m = float(np.max(z) - np.min(z))
-    ex, ey = (cols - 1) * cell, (rows - 1) * cell
+    ex, ey = (cols - 1) * dx, (rows - 1) * dy
     entry = {
         "key": key,
         "cache": cache,
@@ -106,6 +112,7 @@ def _terrain_cache(obj) -> dict:
         "max_coord": float(max(ex / 2, ey / 2, range_m, 1.0)),
         "masks": {},
         "terms": {},
+        "noise": {},
         "colours": np.empty((rows * cols, 4), np.float32),
     }
     _state["terrain"] = entry
@@ -143,6 +150,59 @@ def _memo(table: dict, key, make, limit=64):
     return value
 
 
+def _saturation(term, lo: float, hi: float):
+    """(x below which the factor's smoothstep is 0, x from which it is 1) for every crossover
+    noise value in [lo, hi], with a margin for float32 rounding of the noisy edges."""
+    upper = term.lower if term.hard else max(term.upper, term.lower)
+    margin = 1e-4 * max(1.0, abs(term.lower), abs(upper), abs(lo), abs(hi))
+    return term.lower + lo - margin, upper + hi + margin
+
+
+def _crossover_where_needed(entry, lp):
+    """The layer's crossover noise where its limits can see it, or None without noise:
+    ``(indices, values, lo, hi)``. A limit is saturated (exactly 0 or 1) outside its band
+    widened by the noise's range [lo, hi], so the noise is evaluated only at points inside
+    some limit's widened band, and each point once: the values are kept per noise (a
+    condition change reuses them and computes only points new to the band)."""
+    tp = lp.crossover
+    if tp is None:
+        return None
+    cache = entry["cache"]
+    a = np.asarray(tp.amplitudes, dtype=np.float64)
+    lo, hi = float(np.sum(np.minimum(a, 0.0))), float(np.sum(np.maximum(a, 0.0)))
+    need = None
+    for term in lp.mask_terms:
+        x = cache.heights if term.quantity == "height" else cache.slopes
+        below, above = _saturation(term, lo, hi)
+        open_ = (x >= below) & (x < above)
+        need = open_ if need is None else need | open_
+    idx = np.flatnonzero(need)
+    n = need.size
+    store = _memo(entry["noise"], _noise_key(tp),
+                  lambda: {"values": np.empty(n, np.float32), "done": np.zeros(n, bool)},
+                  limit=16)
+    missing = idx[~store["done"][idx]]
+    if missing.size:
+        store["values"][missing] = turbulence(cache.points[missing], tp)
+        store["done"][missing] = True
+    return idx, store["values"][idx], lo, hi
+
+
+def _term_factor(term, x, rn):
+    """``mask_term`` with the noise ``rn`` of :func:`_crossover_where_needed` (bit for bit the
+    same values: the points without noise are saturated)."""
+    if rn is None:
+        return mask_term(term, x, None)
+    idx, values, lo, hi = rn
+    _below, above = _saturation(term, lo, hi)
+    full = (x >= above).astype(np.float32)        # the smoothstep outside the noisy band
+    if not term.rising:
+        full = (np.float32(1.0) - full).astype(np.float32)
+    if idx.size:
+        full[idx] = mask_term(term, x[idx], values)
+    return full
+
+
 def _layer_mask(entry, lp):
     """The layer's own mask M_L, as ``CoverageCache.layer_mask`` computes it (same
     terms, same order, so bit for bit the same), with each limit's factor memoised:
@@ -152,11 +212,11 @@ def _layer_mask(entry, lp):
     terms = tuple(_term_key(t) for t in lp.mask_terms)
 
     def make_layer():
-        rn = cache.crossover_noise(lp.crossover)
+        rn = _crossover_where_needed(entry, lp)
         m = None
         for term, tkey in zip(lp.mask_terms, terms):
             x = cache.heights if term.quantity == "height" else cache.slopes
-            f = _memo(entry["terms"], (tkey, noise), lambda: mask_term(term, x, rn))
+            f = _memo(entry["terms"], (tkey, noise), lambda: _term_factor(term, x, rn))
             m = f if m is None else (m * f).astype(np.float32)
         return m
 
@@ -262,12 +322,35 @@ def enable(context) -> None:
                                   "color_type": sh.color_type})
     write_colours(obj, eff, entry)
     mesh.color_attributes.active_color = mesh.color_attributes[ATTRIBUTE]
+    _show_attribute_colours(context)
+    props.coverage_restore = json.dumps(restore)
+    props.coverage_preview = True
+    _state["restore"] = restore
+    _tag_redraw(context)
+
+
+def _show_attribute_colours(context) -> None:
     for _screen, _ai, space in _view3d_spaces(context):
         space.shading.type = "SOLID"
         space.shading.color_type = "VERTEX"
-    props.coverage_restore = json.dumps(restore)
-    props.coverage_preview = True
-    _tag_redraw(context)
+
+
+def _restore_viewports(restore: dict) -> None:
+    """Put each recorded 3D view's shading back (views that are gone are skipped)."""
+    screens = bpy.data.screens
+    for s in restore.get("spaces", ()):
+        screen = screens.get(s.get("screen", ""))
+        if screen is None or s.get("area", -1) >= len(screen.areas):
+            continue
+        area = screen.areas[s["area"]]
+        for space in area.spaces:
+            if space.type == "VIEW_3D":
+                try:
+                    space.shading.type = s["type"]
+                    space.shading.color_type = s["color_type"]
+                except (TypeError, KeyError):
+                    pass
+                break
 
 
 def disable(context) -> None:
@@ -292,23 +375,11 @@ def disable(context) -> None:
         if prev and attrs.get(prev) is not None:
             attrs.active_color = attrs[prev]
         obj.data.update()
-    screens = bpy.data.screens
-    for s in restore.get("spaces", ()):
-        screen = screens.get(s.get("screen", ""))
-        if screen is None or s.get("area", -1) >= len(screen.areas):
-            continue
-        area = screen.areas[s["area"]]
-        for space in area.spaces:
-            if space.type == "VIEW_3D":
-                try:
-                    space.shading.type = s["type"]
-                    space.shading.color_type = s["color_type"]
-                except (TypeError, KeyError):
-                    pass
-                break
+    _restore_viewports(restore)
     props.coverage_restore = ""
     props.coverage_preview = False
     _state.pop("terrain", None)
+    _state.pop("restore", None)
     _tag_redraw(context)
 
 
@@ -347,9 +418,44 @@ def clear_cache() -> None:
     _state.clear()
 
 
+def sync_after_undo(context) -> None:
+    """Undo and redo bring back the scene's preview flag, attribute and record, but not the
+    3D views' shading (screens are not undone): match the views to the flag. The record of
+    what to restore is kept outside the undone data too (``_state``), so undoing Show
+    Coverage puts the views back as they were, and redoing it shows the colours again."""
+    scene = getattr(context, "scene", None)
+    if scene is None or not hasattr(scene, "rtc"):
+        return
+    props = scene.rtc
+    kept = _state.get("restore")
+    if not props.coverage_preview and kept is not None:
+        _restore_viewports(kept)
+        _state.pop("restore", None)
+        _state.pop("terrain", None)
+        _tag_redraw(context)
+    elif props.coverage_preview and kept is None:
+        try:
+            _state["restore"] = json.loads(props.coverage_restore or "{}")
+        except ValueError:
+            _state["restore"] = {}
+        _show_attribute_colours(context)
+        _state.pop("terrain", None)
+        _tag_redraw(context)
+
+
 @bpy.app.handlers.persistent
 def _load_post(*_args):
     clear_cache()
 
 
-handlers = ((bpy.app.handlers.load_post, _load_post),)
+@bpy.app.handlers.persistent
+def _undo_redo_post(*_args):
+    try:
+        sync_after_undo(bpy.context)
+    except Exception as exc:  # a handler must not raise into Blender
+        log.warning("RTC coverage preview not synchronised after undo: %s", exc)
+
+
+handlers = ((bpy.app.handlers.load_post, _load_post),
+            (bpy.app.handlers.undo_post, _undo_redo_post),
+            (bpy.app.handlers.redo_post, _undo_redo_post))

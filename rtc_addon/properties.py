@@ -291,10 +291,19 @@ class RTC_TerrainSettings(PropertyGroup):
                                 default=True)
     generator: PointerProperty(type=RTC_GeneratorSettings)
     use_cell_size: BoolProperty(name="Cell Size",
-                                description="Set the horizontal spacing (else the format's own)",
+                                description="Set the horizontal spacing (else the file's own: "
+                                "SRTM and GeoTIFF from their geography, 1 m for RAW)",
                                 default=False)
-    cell_size_m: FloatProperty(name="Cell Size", description="Horizontal sample spacing, metres",
+    cell_size_m: FloatProperty(name="Cell Size",
+                               description="East-west sample spacing (and north-south unless "
+                               "N-S Cell is set), metres",
                                default=1.0, min=1e-9, soft_min=0.01, soft_max=100.0, precision=3)
+    use_cell_size_y: BoolProperty(name="N-S Cell",
+                                  description="Set a different north-south spacing "
+                                  "(non-square cells)", default=False)
+    cell_size_y_m: FloatProperty(name="N-S Cell", description="North-south sample spacing, metres",
+                                 default=1.0, min=1e-9, soft_min=0.01, soft_max=100.0,
+                                 precision=3)
     height_scale: FloatProperty(name="Height Scale",
                                 description="Multiplies heights (RAW: byte 255 → 255·scale m)",
                                 default=1.0, min=1e-9, soft_max=100.0, precision=4)
@@ -305,7 +314,10 @@ class RTC_TerrainSettings(PropertyGroup):
                                            precision=3)
     raw_width: IntProperty(name="RAW Width", description="Width of a non-square RAW (0 = square)",
                            default=0, min=0, max=1 << 20)
-    byte_order: EnumProperty(name="Byte Order", items=_enum(("little", "big")), default="little")
+    byte_order: EnumProperty(name="Byte Order",
+                             items=[("AUTO", "Auto", "From the file's sidecar (ENVI .hdr), "
+                                     "else little-endian")] + _enum(("little", "big")),
+                             default="AUTO")
     flip_ns: BoolProperty(name="Flip N/S",
                           description="Swap north and south (Terragen's RAW orientation)",
                           default=False)
@@ -331,20 +343,28 @@ class RTC_TerrainSettings(PropertyGroup):
 # --------------------------------------------------------------------------
 
 
+def _camera_edited(self, context):
+    """A camera field changed by hand: the camera is now the user's (Frame Terrain and an
+    import leave it alone)."""
+    scene = getattr(context, "scene", None)
+    if updates_active() and scene is not None and hasattr(scene, "rtc"):
+        scene.rtc.camera_source = "USER"
+
+
 class RTC_CameraSettings(PropertyGroup):
     x_m: FloatProperty(name="X", description="East of the map centre, metres", default=0.0,
-                       precision=2)
+                       precision=2, update=_camera_edited)
     y_m: FloatProperty(name="Y", description="North of the map centre, metres", default=0.0,
-                       precision=2)
+                       precision=2, update=_camera_edited)
     height_above_terrain_m: FloatProperty(name="Height", description="Above the terrain, metres",
-                                          default=30.0, precision=2)
+                                          default=30.0, precision=2, update=_camera_edited)
     heading_deg: FloatProperty(name="Heading", description="Compass degrees (0 north, 90 east)",
-                               default=0.0, soft_min=-360.0, soft_max=360.0, precision=2)
+                               default=0.0, soft_min=-360.0, soft_max=360.0, precision=2, update=_camera_edited)
     pitch_deg: FloatProperty(name="Pitch", description="Degrees: 0 horizontal, −90 straight down",
-                             default=-20.0, min=-90.0, max=90.0, precision=2)
+                             default=-20.0, min=-90.0, max=90.0, precision=2, update=_camera_edited)
     fov_deg: FloatProperty(name="Field of View", description="Horizontal, degrees (0 < fov < 180)",
                            default=60.0, min=1e-6, max=179.99, soft_min=5.0, soft_max=150.0,
-                           precision=2)
+                           precision=2, update=_camera_edited)
 
 
 class RTC_SunSettings(PropertyGroup):
@@ -447,6 +467,13 @@ class RTC_SceneSettings(PropertyGroup):
     active_layer_index: IntProperty(name="Active Layer", default=0, min=0,
                                     update=_preview_update)
     camera: PointerProperty(type=RTC_CameraSettings)
+    camera_source: EnumProperty(
+        name="Camera Source", options={"HIDDEN"},
+        items=[("AUTO", "Framed", "Placed by Frame Terrain: re-framed when the terrain changes"),
+               ("FILE", "Scene File", "From the scene file: kept when the terrain is "
+                "regenerated, re-framed when another heightmap is imported"),
+               ("USER", "Set by Hand", "Edited in the Camera panel: always kept")],
+        default="AUTO")
     sun: PointerProperty(type=RTC_SunSettings)
     ambient: PointerProperty(type=RTC_AmbientSettings)
     image: PointerProperty(type=RTC_ImageSettings)
@@ -457,13 +484,15 @@ class RTC_SceneSettings(PropertyGroup):
     terrain_object: PointerProperty(type=bpy.types.Object, name="Terrain Object",
                                     description="The terrain object the sidebar acts on",
                                     poll=_poll_mesh)
-    render_filepath: StringProperty(name="Output", description="Image file to render into",
+    render_filepath: StringProperty(name="Output", description="Image file to render into "
+                                    "(// = the .blend's folder; ~/RTC Terrain until it is saved)",
                                     subtype="FILE_PATH", default="//rtc_render.png",
                                     options=_BLEND_RELATIVE)
     render_overwrite: BoolProperty(name="Overwrite", description="Replace an existing image file",
                                    default=True)
     export_dir: StringProperty(name="Export Folder", description="Folder for the RSL modules and "
-                                                                 "terrain.rib",
+                               "terrain.rib (// = the .blend's folder; ~/RTC Terrain until it "
+                               "is saved)",
                                subtype="DIR_PATH", default="//rsl_export/",
                                options=_BLEND_RELATIVE)
     export_overwrite: BoolProperty(name="Overwrite",

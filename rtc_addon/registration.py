@@ -15,14 +15,15 @@ from __future__ import annotations
 
 import bpy
 
-from . import (import_menu, operators_render, operators_terrain, operators_tree, preview_overlay,
-               properties, ui_lists, ui_panels)
+from . import (import_menu, operators_render, operators_terrain, operators_tree, presets,
+               preview_overlay, properties, ui_lists, ui_panels)
 
 classes = (
     *properties.classes,
     *operators_tree.classes,
     *operators_terrain.classes,
     *operators_render.classes,
+    *presets.classes,
     *ui_lists.classes,
     *ui_panels.classes,
     *import_menu.classes,
@@ -77,6 +78,7 @@ def _load_post(*_args):
 def register():
     _register_classes()
     properties.register_scene_property()
+    presets.register()
     properties.set_settings_changed_callback(preview_overlay.on_settings_changed)
     for menu, func in import_menu.menus:
         menu.append(func)
@@ -103,6 +105,7 @@ def unregister():
         except ValueError:
             pass
     properties.set_settings_changed_callback(None)
+    presets.unregister()
     properties.unregister_scene_property()
     _unregister_classes()
     preview_overlay.clear_cache()

@@ -98,6 +98,12 @@ class RTC_PT_scene(_RTCPanel, bpy.types.Panel):
         row.operator("rtc.load_scene", text="Load", icon="FILE_FOLDER")
         row.operator("rtc.save_scene", text="Save", icon="FILE_TICK")
         row.operator("rtc.new_scene", text="", icon="FILE_NEW")
+        # the three actions, reachable without scrolling (their settings: Render below)
+        row = layout.row(align=True)
+        row.scale_y = 1.3
+        row.operator("rtc.build_terrain", text="Build", icon="MATERIAL")
+        row.operator("rtc.render_image", text="Render", icon="RENDER_STILL")
+        row.operator("rtc.export_rsl", text="Export", icon="EXPORT")
 
 
 class RTC_PT_scene_notes(_RTCPanel, bpy.types.Panel):
@@ -117,33 +123,67 @@ class RTC_PT_scene_notes(_RTCPanel, bpy.types.Panel):
             col.label(text=line)
 
 
+class RTC_PT_presets(_RTCPanel, bpy.types.Panel):
+    bl_label = "Presets"
+    bl_idname = "RTC_PT_presets"
+    bl_parent_id = "RTC_PT_scene"
+
+    def draw(self, context):
+        layout = self.layout
+        wm = context.window_manager
+        layout.template_icon_view(wm, "rtc_preset", show_labels=True, scale=6.0,
+                                  scale_popup=5.0)
+        layout.operator("rtc.load_preset", text="Load Preset", icon="IMPORT")
+
+
 class RTC_PT_terrain(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Terrain"
     bl_idname = "RTC_PT_terrain"
 
+    def draw(self, context):
+        layout = self.layout
+        props = _props(context)
+        row = layout.row(align=True)
+        row.operator("rtc.import_heightmap", text="Import…", icon="IMPORT")
+        row.operator("rtc.generate_terrain", text="Generate", icon="PLAY")
+        _split(layout).prop(props, "terrain_object", text="Object")
+
+
+class _TerrainSubPanel(_RTCPanel):
+    bl_parent_id = "RTC_PT_terrain"
+
+    @classmethod
+    def poll(cls, context):
+        return _has_layers(context)
+
+
+class RTC_PT_terrain_file(_TerrainSubPanel, bpy.types.Panel):
+    bl_label = "Heightmap File"
+    bl_idname = "RTC_PT_terrain_file"
+    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         layout = _split(self.layout)
-        props = _props(context)
-        t = props.terrain
-        g = t.generator
-
-        box = layout.box()
-        box.label(text="Heightmap File", icon="IMAGE_DATA")
-        col = box.column()
-        col.prop(t, "path", text="File")
-        col.operator("rtc.import_heightmap", text="Import Heightmap…", icon="IMPORT")
+        t = _props(context).terrain
+        layout.prop(t, "path", text="File")
         if t.path:
-            sub = col.column(align=True)
+            sub = layout.column(align=True)
             sub.prop(t, "format")
             sub.prop(t, "raw_width")
             sub.prop(t, "byte_order")
             sub.prop(t, "nodata")
-            _toggle_value(sub, t, "use_elevation_range", "elevation_range_m", "Elevation Range")
+            _toggle_value(sub, t, "use_elevation_range", "elevation_range_m", "Elevation")
 
-        box = layout.box()
-        box.label(text="Generator", icon="RNDCURVE")
-        col = box.column()
+
+class RTC_PT_terrain_generator(_TerrainSubPanel, bpy.types.Panel):
+    bl_label = "Generator"
+    bl_idname = "RTC_PT_terrain_generator"
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        t = _props(context).terrain
+        g = t.generator
+        col = layout.column()
         col.active = not t.path
         col.prop(g, "kind")
         sub = col.column(align=True)
@@ -162,16 +202,26 @@ class RTC_PT_terrain(_SceneSectionPanel, bpy.types.Panel):
         row.operator("rtc.generate_terrain", text="Generate", icon="PLAY")
         row.operator("rtc.reset_generator_params", text="", icon="LOOP_BACK")
 
+
+class RTC_PT_terrain_mesh(_TerrainSubPanel, bpy.types.Panel):
+    bl_label = "Scale and Mesh"
+    bl_idname = "RTC_PT_terrain_mesh"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        t = _props(context).terrain
         col = layout.column()
         col.prop(t, "height_scale")
         _toggle_value(col, t, "use_cell_size", "cell_size_m", "Cell Size")
+        if t.use_cell_size:
+            _toggle_value(col, t, "use_cell_size_y", "cell_size_y_m", "N-S Cell")
         col.prop(t, "flip_ns")
         sub = col.column(align=True)
         sub.prop(t, "subdivision_viewport", text="Subdivision")
         sub.prop(t, "subdivision_render", text="Render")
         col.prop(t, "decimate")
         col.prop(t, "mesh")
-        col.prop(props, "terrain_object", text="Object")
 
 
 class RTC_PT_layers(_SceneSectionPanel, bpy.types.Panel):
@@ -282,19 +332,23 @@ class RTC_PT_layer_conditions(_LayerSubPanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.prop(c, "height_unit", expand=True)
         layout = _split(layout)
-        unit = {"ratio": " (ratio)", "above_water": " (m above water)"}.get(c.height_unit, " (m)")
+        # the unit on a line of its own: labels stay short enough for the sidebar's width
+        unit = {"ratio": "ratio of the relief", "above_water": "metres above the water"}.get(
+            c.height_unit, "metres")
+        layout.label(text=f"Height, {unit}")
         col = layout.column(align=True)
-        _toggle_value(col, c, "use_min_height", "min_height", "Min Height" + unit)
-        _toggle_value(col, c, "use_max_height", "max_height", "Max Height" + unit)
+        _toggle_value(col, c, "use_min_height", "min_height", "Min Height")
+        _toggle_value(col, c, "use_max_height", "max_height", "Max Height")
         sub = col.row(align=True)
         sub.active = c.use_min_height or c.use_max_height
-        sub.prop(c, "crossover_height", text="Crossover" + unit)
+        sub.prop(c, "crossover_height", text="Crossover")
+        layout.label(text="Slope, degrees")
         col = layout.column(align=True)
-        _toggle_value(col, c, "use_min_slope", "min_slope", "Min Slope (°)")
-        _toggle_value(col, c, "use_max_slope", "max_slope", "Max Slope (°)")
+        _toggle_value(col, c, "use_min_slope", "min_slope", "Min Slope")
+        _toggle_value(col, c, "use_max_slope", "max_slope", "Max Slope")
         sub = col.row(align=True)
         sub.active = c.use_min_slope or c.use_max_slope
-        sub.prop(c, "crossover_slope", text="Crossover (°)")
+        sub.prop(c, "crossover_slope", text="Crossover")
         layout.prop(c, "use_crossover_noise")
         col = _noise(layout, c.crossover_noise, "Crossover Noise")
         col.active = c.use_crossover_noise
@@ -321,6 +375,7 @@ class RTC_PT_camera(_SceneSectionPanel, bpy.types.Panel):
         col.prop(cam, "heading_deg")
         col.prop(cam, "pitch_deg")
         col.prop(cam, "fov_deg")
+        layout.operator("rtc.frame_terrain", icon="VIEW_CAMERA")
 
 
 class RTC_PT_sun(_SceneSectionPanel, bpy.types.Panel):
@@ -423,7 +478,11 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
 classes = (
     RTC_PT_scene,
     RTC_PT_scene_notes,
+    RTC_PT_presets,
     RTC_PT_terrain,
+    RTC_PT_terrain_file,
+    RTC_PT_terrain_generator,
+    RTC_PT_terrain_mesh,
     RTC_PT_layers,
     RTC_PT_layer,
     RTC_PT_layer_colours,

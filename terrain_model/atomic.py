@@ -28,7 +28,7 @@ import shutil
 
 from .errors import OutputError, RTCError
 
-__all__ = ["OutputError", "atomic_output", "atomic_folder", "write_bytes", "write_text",
+__all__ = ["OutputError", "atomic_output", "PendingOutput", "atomic_folder", "write_bytes", "write_text",
            "check_target", "temp_name", "own_temps", "remove_quietly", "TEMP_MARK"]
 
 #: Every temporary file or folder name contains this (tests look for strays by it).
@@ -118,6 +118,34 @@ def _commit(tmp: pathlib.Path, path: pathlib.Path, overwrite: bool, error, overw
     os.replace(tmp, path)
 
 
+class PendingOutput:
+    """A temporary file beside ``path`` that becomes ``path`` on :meth:`commit` (fsync,
+    re-check, rename) or disappears on :meth:`discard`: what :func:`atomic_output` does, for
+    a writer that finishes later (a render running as a job of Blender's)."""
+
+    def __init__(self, path, overwrite: bool = False, *, error=OutputError,
+                 overwrite_fix: str = OVERWRITE_FIX):
+        self.path = check_target(path, overwrite, error=error, overwrite_fix=overwrite_fix)
+        self.overwrite, self.error, self.overwrite_fix = overwrite, error, overwrite_fix
+        self.tmp = _create_temp(self.path, error)
+
+    def commit(self) -> pathlib.Path:
+        """Move the finished temporary file into place (removed on failure); the path."""
+        try:
+            _commit(self.tmp, self.path, self.overwrite, self.error, self.overwrite_fix)
+        except RTCError:
+            self.discard()
+            raise
+        except OSError as exc:
+            self.discard()
+            raise self.error(self.path, f"cannot move the finished file into place: "
+                             f"{exc.strerror or exc}", None) from exc
+        return self.path
+
+    def discard(self) -> None:
+        remove_quietly(self.tmp)
+
+
 @contextlib.contextmanager
 def atomic_output(path, overwrite: bool = False, *, error=OutputError,
                   overwrite_fix: str = OVERWRITE_FIX):
@@ -128,27 +156,17 @@ def atomic_output(path, overwrite: bool = False, *, error=OutputError,
     temporary file is removed and ``path`` is left as it was; an ``OSError`` becomes
     ``error`` naming the path.
     """
-    path = check_target(path, overwrite, error=error, overwrite_fix=overwrite_fix)
-    tmp = _create_temp(path, error)
+    pending = PendingOutput(path, overwrite, error=error, overwrite_fix=overwrite_fix)
     try:
-        yield tmp
-        try:
-            _commit(tmp, path, overwrite, error, overwrite_fix)
-        except RTCError:
-            raise
-        except OSError as exc:
-            raise error(path, f"cannot move the finished file into place: "
-                        f"{exc.strerror or exc}", None) from exc
-    except RTCError:
-        remove_quietly(tmp)
-        raise
+        yield pending.tmp
     except OSError as exc:
-        remove_quietly(tmp)
-        raise error(path, f"write failed: {exc.strerror or exc}; nothing was written",
+        pending.discard()
+        raise error(pending.path, f"write failed: {exc.strerror or exc}; nothing was written",
                     None) from exc
     except BaseException:
-        remove_quietly(tmp)
+        pending.discard()
         raise
+    pending.commit()
 
 
 def write_bytes(path, data: bytes, *, overwrite: bool = False, error=OutputError,

@@ -72,9 +72,9 @@ def micropolygons(scene, heightmap: Heightmap, width_px: int, height_px: int,
     h = heightmap.heights
     rows, cols = h.shape
     ir, ic = coarse_indices(rows), coarse_indices(cols)
-    cell = float(heightmap.cell_size_m)
-    x = (ic - (cols - 1) / 2.0) * cell
-    y = ((rows - 1) / 2.0 - ir) * cell
+    dx, dy = heightmap.cell_xy_m
+    x = (ic - (cols - 1) / 2.0) * dx
+    y = ((rows - 1) / 2.0 - ir) * dy
     z = h[np.ix_(ir, ic)].astype(np.float64) - float(heightmap.min_m)
     X, Y = np.meshgrid(x, y)
     P = np.stack([X, Y, z], axis=-1)

@@ -36,7 +36,20 @@ class PathError(RTCError):
 
 
 class HeightmapError(PathError):
-    """A heightmap file could not be read or written."""
+    """A heightmap file could not be read or written.
+
+    Where one loader option fixes it, ``field`` names that option (``"width"``,
+    ``"bits"``) and ``choices`` the values that would do (``(87, 61)``), so a
+    caller can phrase the fix in its own words ("set Width to 87 or 61",
+    ``terrain.raw_width = 87``); otherwise None and ``()``. The message keeps a
+    neutral fix either way.
+    """
+
+    def __init__(self, path, reason: str, fix: str | None = None, *, field: str | None = None,
+                 choices: tuple = ()):
+        self.field = field
+        self.choices = tuple(choices)
+        super().__init__(path, reason, fix)
 
 
 class OutputError(PathError):

@@ -36,7 +36,7 @@ class Heightmap:
         column 0 the west edge. Finite everywhere once a loader returns it
         (no-data is filled or rejected, never passed on).
     cell_size_m : float
-        Horizontal spacing of the samples in metres (> 0).
+        East-west spacing of the samples (between columns) in metres (> 0).
     source : str
         Where it came from: a file path or a generator description.
     format : str
@@ -51,6 +51,10 @@ class Heightmap:
     decimation : Decimation or None
         Set by :func:`~.terrain.decimate` on the map it returns (factor and
         RMS height error); None for a map that was not decimated.
+    cell_size_y_m : float or None
+        North-south spacing (between rows) in metres (> 0); None = square cells
+        (``cell_size_m``). Geographic grids (SRTM, a GeoTIFF in degrees) have
+        narrower east-west cells away from the equator.
     """
 
     heights: np.ndarray
@@ -60,6 +64,7 @@ class Heightmap:
     nodata_mask: np.ndarray | None = None
     notes: list[str] = field(default_factory=list)
     decimation: Decimation | None = None
+    cell_size_y_m: float | None = None
 
     def __post_init__(self):
         self.heights = np.ascontiguousarray(self.heights, dtype=np.float32)
@@ -69,6 +74,29 @@ class Heightmap:
         if rows < 2 or cols < 2:
             raise HeightmapError(self.source or "the heightmap", f"a {cols}×{rows} map is too "
                                  "small: a heightmap needs at least 2×2 samples")
+
+    @property
+    def cell_x_m(self) -> float:
+        """East-west spacing (between columns), metres."""
+        return float(self.cell_size_m)
+
+    @property
+    def cell_y_m(self) -> float:
+        """North-south spacing (between rows), metres."""
+        return float(self.cell_size_m if self.cell_size_y_m is None else self.cell_size_y_m)
+
+    @property
+    def cell_xy_m(self) -> tuple[float, float]:
+        """(east-west, north-south) spacing, metres."""
+        return self.cell_x_m, self.cell_y_m
+
+    @property
+    def cell_text(self) -> str:
+        """The spacing in words: ``"30 m"`` (square) or ``"64.4 m E-W × 92.6 m N-S"``."""
+        dx, dy = self.cell_xy_m
+        if dx == dy:
+            return f"{dx:.4g} m"
+        return f"{dx:.4g} m E-W × {dy:.4g} m N-S"
 
     @property
     def rows(self) -> int:
@@ -106,11 +134,18 @@ class Heightmap:
     @property
     def extent_m(self) -> tuple[float, float]:
         """(east-west, north-south) size in metres between the outer samples."""
-        return ((self.cols - 1) * self.cell_size_m, (self.rows - 1) * self.cell_size_m)
+        return ((self.cols - 1) * self.cell_x_m, (self.rows - 1) * self.cell_y_m)
 
     @property
     def nodata_count(self) -> int:
         return 0 if self.nodata_mask is None else int(np.count_nonzero(self.nodata_mask))
+
+
+def cell_pair(cell) -> tuple[float, float]:
+    """(east-west, north-south) spacing in metres from one spacing (square cells) or a pair."""
+    if isinstance(cell, (tuple, list)):
+        return float(cell[0]), float(cell[1])
+    return float(cell), float(cell)
 
 
 def terrain_height_at(heightmap: Heightmap, x_m: float, y_m: float) -> float:
@@ -122,8 +157,8 @@ def terrain_height_at(heightmap: Heightmap, x_m: float, y_m: float) -> float:
     """
     h = heightmap.heights
     rows, cols = h.shape
-    c = x_m / heightmap.cell_size_m + (cols - 1) / 2.0
-    r = (rows - 1) / 2.0 - y_m / heightmap.cell_size_m
+    c = x_m / heightmap.cell_x_m + (cols - 1) / 2.0
+    r = (rows - 1) / 2.0 - y_m / heightmap.cell_y_m
     c = min(max(c, 0.0), cols - 1.0)
     r = min(max(r, 0.0), rows - 1.0)
     c0 = min(int(c), cols - 2)

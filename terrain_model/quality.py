@@ -75,8 +75,8 @@ def _height_above_min(hm: Heightmap, x: np.ndarray, y: np.ndarray):
     """Bilinear height above the lowest sample at map-centred (x, y); NaN off the map."""
     h = hm.heights
     rows, cols = h.shape
-    c = x / hm.cell_size_m + (cols - 1) / 2.0
-    r = (rows - 1) / 2.0 - y / hm.cell_size_m
+    c = x / hm.cell_x_m + (cols - 1) / 2.0
+    r = (rows - 1) / 2.0 - y / hm.cell_y_m
     inside = (c >= 0) & (c <= cols - 1) & (r >= 0) & (r <= rows - 1)
     c = np.clip(c, 0, cols - 1)
     r = np.clip(r, 0, rows - 1)
@@ -117,7 +117,7 @@ def nearest_visible_distance(scene, heightmap: Heightmap, grid=(64, 40)) -> floa
     o, d = camera_rays(scene, heightmap, grid)
     ex, ey = heightmap.extent_m
     far = math.hypot(ex, ey) + heightmap.range_m + abs(o[2]) + math.hypot(o[0], o[1])
-    step = 0.5 * heightmap.cell_size_m
+    step = 0.5 * min(heightmap.cell_xy_m)
     n = int(far / step) + 2
     hit_t = np.full(d.shape[0], np.inf)
     alive = np.ones(d.shape[0], bool)
@@ -142,7 +142,7 @@ def nearest_visible_distance(scene, heightmap: Heightmap, grid=(64, 40)) -> floa
                 under = q[:, 2] <= np.nan_to_num(hq, nan=-np.inf)
                 hi = np.where(under, mid, hi)
                 lo = np.where(under, lo, mid)
-                if float(np.max(hi - lo)) < 1e-4 * heightmap.cell_size_m:
+                if float(np.max(hi - lo)) < 1e-4 * min(heightmap.cell_xy_m):
                     break
             hit_t[hit] = hi
             alive[hit] = False

@@ -218,20 +218,23 @@ def evaluate(plan: ScenePlan, points, normals, light: LightingSetup | None = Non
     return ReferenceResult(colours, masks, eff, unlit, lit, bumped)
 
 
-def grid_points_normals(heights: np.ndarray, cell_size_m: float):
+def grid_points_normals(heights: np.ndarray, cell_size_m: float,
+                        cell_size_y_m: float | None = None):
     """Object-space points and smooth normals of a heightmap's vertex grid.
 
     The map is centred on the origin (x east, y north); z is height above the
-    lowest sample. Returns float32 (rows, cols, 3) points and unit normals
-    (central differences, one-sided at the edges).
+    lowest sample. ``cell_size_m``: east-west spacing, metres; ``cell_size_y_m``:
+    north-south (None = square). Returns float32 (rows, cols, 3) points and unit
+    normals (central differences, one-sided at the edges).
     """
+    dy_m = cell_size_m if cell_size_y_m is None else cell_size_y_m
     z = np.asarray(heights, dtype=np.float64)
     z = z - np.min(z)
     rows, cols = z.shape
     x = (np.arange(cols) - (cols - 1) / 2.0) * cell_size_m
-    y = ((rows - 1) / 2.0 - np.arange(rows)) * cell_size_m
+    y = ((rows - 1) / 2.0 - np.arange(rows)) * dy_m
     X, Y = np.meshgrid(x, y)
-    dz_drow, dz_dcol = np.gradient(z, cell_size_m)
+    dz_drow, dz_dcol = np.gradient(z, dy_m, cell_size_m)
     dz_dx = dz_dcol
     dz_dy = -dz_drow
     nrm = np.stack([-dz_dx, -dz_dy, np.ones_like(z)], axis=-1)

@@ -49,14 +49,18 @@ class TerrainSpec:
     generator: GeneratorSpec | None = None
     """Used when ``path`` is None."""
     cell_size_m: float | None = None
-    """Horizontal spacing in metres; None = the format's own (1 m for RAW)."""
+    """East-west spacing in metres (and north-south unless ``cell_size_y_m``); None = the
+    file's own (SRTM and GeoTIFF: from the file's geography; 1 m for RAW)."""
+    cell_size_y_m: float | None = None
+    """North-south spacing in metres, with ``cell_size_m``; None = square cells."""
     height_scale: float = 1.0
     """Multiplies heights (for RAW the thesis's scaleY: byte 255 → 255·scaleY m)."""
     elevation_range_m: tuple | None = None
     """(lo, hi): map the integer range of a RAW/image linearly to lo..hi metres."""
     raw_width: int | None = None
     """Width of a non-square RAW."""
-    byte_order: str = "little"
+    byte_order: str | None = None
+    """16-bit RAW: "little" or "big"; None = the sidecar's (ENVI .hdr), else little."""
     flip_ns: bool = False
     """Swap north and south while loading (Terragen's RAW orientation)."""
     nodata: str = "fill"
@@ -326,6 +330,11 @@ def validate_scene(scene: Scene, source: str | None = None) -> Scene:
         check.fail("terrain.path", t.path, "must be a non-empty string")
     if t.cell_size_m is not None:
         check.positive("terrain.cell_size_m", t.cell_size_m)
+    if t.cell_size_y_m is not None:
+        check.positive("terrain.cell_size_y_m", t.cell_size_y_m)
+        if t.cell_size_m is None:
+            check.fail("terrain.cell_size_y_m", t.cell_size_y_m,
+                       "needs terrain.cell_size_m too (the east-west spacing)")
     check.positive("terrain.height_scale", t.height_scale)
     if t.elevation_range_m is not None:
         r = t.elevation_range_m
@@ -337,7 +346,8 @@ def validate_scene(scene: Scene, source: str | None = None) -> Scene:
             check.fail("terrain.elevation_range_m", r, "has hi below lo")
     if t.raw_width is not None:
         check.integer("terrain.raw_width", t.raw_width, 2, 1 << 20)
-    check.choice("terrain.byte_order", t.byte_order, ("little", "big"))
+    if t.byte_order is not None:
+        check.choice("terrain.byte_order", t.byte_order, ("little", "big"))
     check.boolean("terrain.flip_ns", t.flip_ns)
     check.choice("terrain.nodata", t.nodata, NODATA_POLICIES)
     check.integer("terrain.subdivision_viewport", t.subdivision_viewport, 0, 6)

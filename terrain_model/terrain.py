@@ -68,7 +68,8 @@ def decimate(heightmap: Heightmap, factor: int) -> tuple[Heightmap, float]:
     out = Heightmap(small, heightmap.cell_size_m * factor, heightmap.source, heightmap.format,
                     None if heightmap.nodata_mask is None
                     else heightmap.nodata_mask[np.ix_(rows, cols)], notes,
-                    Decimation(int(factor), rms, *dropped))
+                    Decimation(int(factor), rms, *dropped),
+                    None if heightmap.cell_size_y_m is None else heightmap.cell_size_y_m * factor)
     return out, rms
 
 
@@ -81,11 +82,14 @@ def load_terrain(scene: Scene) -> Heightmap:
         hm = load_heightmap(resolve_path(t, scene.source_dir), format=t.format,
                             width=t.raw_width, byte_order=t.byte_order, flip_ns=t.flip_ns,
                             height_scale=t.height_scale, elevation_range_m=t.elevation_range_m,
-                            cell_size_m=t.cell_size_m, nodata=t.nodata)
+                            cell_size_m=t.cell_size_m, cell_size_y_m=t.cell_size_y_m,
+                            nodata=t.nodata)
     else:
         from .generators import generate_from_spec
 
         hm = generate_from_spec(t.generator, cell_size_m=t.cell_size_m or 1.0)
+        if t.cell_size_y_m is not None and t.cell_size_y_m != hm.cell_size_m:
+            hm.cell_size_y_m = float(t.cell_size_y_m)
         if t.height_scale != 1.0:
             hm.heights *= np.float32(t.height_scale)
     hm, _ = decimate(hm, t.decimate)

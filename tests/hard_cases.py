@@ -82,8 +82,8 @@ def scene_of(*children, base=None):
     return s
 
 
-def hm(heights, cell=1.0):
-    return Heightmap(np.asarray(heights, F32), cell, "hard case", "generated")
+def hm(heights, cell=1.0, cell_y=None):
+    return Heightmap(np.asarray(heights, F32), cell, "hard case", "generated", cell_size_y_m=cell_y)
 
 
 def ramp(rows=9, cols=9, top=20.0):
@@ -111,7 +111,7 @@ def evaluate_case(case: Case) -> Evaluated:
     scene, heightmap, pts, nrm = case.make()
     validate_scene(scene)
     if pts is None:
-        pts, nrm = reference.grid_points_normals(heightmap.heights, heightmap.cell_size_m)
+        pts, nrm = reference.grid_points_normals(heightmap.heights, *heightmap.cell_xy_m)
     plan = plan_for(scene, heightmap)
     res = reference.evaluate(plan, pts, nrm, lighting_for(scene))
     return Evaluated(scene, heightmap, plan, pts, nrm, res)
@@ -272,6 +272,24 @@ def _check_cliff(ev):
     s = reference.slope_degrees(ev.normals)
     assert s[:, 4:6].min() > 89.9 and s[:, 0].max() == 0
     assert np.all(ev.result.effective[1][:, 4:6] == 1)
+
+
+def _non_square():
+    # rising 1 m a row northwards; cells 0.5 m east-west × 2 m north-south (a geographic grid
+    # far from the equator): the slope is atan(1/2) = 26.6°; square 0.5 m cells, or the
+    # spacings swapped, would make it 63.4°
+    h = np.tile(np.arange(9, 0, -1, dtype=F32)[:, None], (1, 9))
+    return grid(scene_of(lay("Gentle", use_max_slope=True, max_slope=40)), hm(h, 0.5, 2.0))
+
+
+def _check_non_square(ev):
+    finite(ev)
+    s = reference.slope_degrees(ev.normals)
+    np.testing.assert_allclose(s, np.degrees(np.arctan(0.5)), atol=1e-3)
+    ys = ev.points[:, 0, 1]
+    np.testing.assert_allclose(ys, np.arange(8, -9, -2), atol=1e-6)      # 2 m rows
+    np.testing.assert_allclose(ev.points[0, :, 0], np.arange(-2, 2.01, 0.5), atol=1e-6)
+    assert np.all(ev.result.effective[1] == 1)
 
 
 def _wide_terrain():
@@ -522,6 +540,9 @@ CASES = [
                "min slope 89.9° covers the wall"),
     Case("degenerate sliver faces", _degenerate_faces, _check_degenerate,
          notes="a 1e4 m zigzag over 1 mm cells: unit normals, everything finite"),
+    Case("non-square cells", _non_square, _check_non_square, centre=(1, 1.0),
+         notes="0.5 m × 2 m cells, heights rising 1 m a row northwards: slope atan(½) = 26.6° "
+               "everywhere (not 63.4°), so max slope 40° covers the whole map"),
     Case("terrain 100 km across", _wide_terrain, _check_wide,
          notes="101×101 samples at 1 km, 16 octaves: octaves float32 cannot resolve at 50 km "
                "are dropped with a warning; max |P|·f_last ≤ 2^17"),

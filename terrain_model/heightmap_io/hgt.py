@@ -4,10 +4,13 @@ Height rule: metres = int16 value × ``height_scale`` (the file is in metres).
 -32768 marks no data (voids); the loader fills or rejects those.
 Rows run north → south, as the project's arrays do.
 
-Cell size default: 90 m for 1201² and 30 m for 3601² — approximate: the
-tile is 1° × 1°, so the north-south spacing is 3″/1″ of latitude
-(≈ 92.6 m / 30.9 m) and the east-west spacing shrinks with cos(latitude).
-Pass ``cell_size_m=`` for the real value.
+Cell size: a tile is 1° × 1° with 3″ (1201²) or 1″ (3601²) between
+samples. Its name (``N46E007.hgt``, ``s12w077.SRTMGL1.hgt``: the south-west
+corner) gives the latitude, and the spacing is that angle's WGS84 arc at
+the tile's centre latitude (:mod:`.geodesy`): east-west (x) narrower than
+north-south (y) away from the equator — N46E007 3″ is ≈ 64.0 m × 92.6 m.
+A name without a latitude falls back to square 90 m / 30 m cells
+(approximate; a note says so).
 
 The writer stores round(metres / height_scale) and refuses values outside
 -32767..32767 (never clips); it writes only the two valid tile sizes.
@@ -16,24 +19,63 @@ The writer stores round(metres / height_scale) and refuses values outside
 from __future__ import annotations
 
 import pathlib
+import re
 
 import numpy as np
 
 from ..errors import HeightmapError
+from .geodesy import degrees_to_metres
 from .raw import codes_to_metres, file_size, quantise, read_array
 
-__all__ = ["read_hgt", "write_hgt", "HGT_SIDES", "HGT_NODATA"]
+__all__ = ["read_hgt", "write_hgt", "parse_tile_name", "HGT_SIDES", "HGT_NODATA"]
 
-HGT_SIDES = {1201: 90.0, 3601: 30.0}
+#: tile side (samples) → arc-seconds between samples
+HGT_SIDES = {1201: 3, 3601: 1}
 HGT_NODATA = -32768
+_TILE_NAME = re.compile(r"([NS])(\d{2})([EW])(\d{3})(?![A-Za-z0-9])", re.IGNORECASE)
 
 
 def _valid_sizes() -> str:
     return " or ".join(f"{2 * s * s} bytes ({s}²)" for s in HGT_SIDES)
 
 
+def parse_tile_name(path: pathlib.Path) -> tuple[str, int] | None:
+    """(tile name, south-edge latitude in degrees, -90..89) from a name starting like
+    ``N46E007.hgt`` (case-insensitive; ``.``/``_`` and any suffix may follow the
+    code); None if the name has none."""
+    m = _TILE_NAME.match(path.name)
+    if m is None:
+        return None
+    lat = int(m[2]) if m[1].upper() == "N" else -int(m[2])
+    if not (-90 <= lat <= 89 and int(m[4]) <= 180):
+        return None
+    return m[0].upper(), lat
+
+
+def _tile_cells(path: pathlib.Path, side: int):
+    """(default cell: (x, y) metres or a square size, note) for a tile of ``side``²."""
+    arcsec = HGT_SIDES[side]
+    found = parse_tile_name(path)
+    if found is None:
+        cell = 30.0 * arcsec
+        return cell, (
+            f"SRTM {side}² tile: the name {path.name!r} gives no latitude, so cells are "
+            f"{cell:g} m × {cell:g} m (square, approximate: east-west spacing shrinks with latitude); "
+            f"name the tile like N46E007.hgt or pass cell_size_m"
+        )
+    name, lat = found
+    centre = lat + 0.5
+    x, y = degrees_to_metres(arcsec / 3600.0, arcsec / 3600.0, centre)
+    hemisphere = "N" if centre > 0 else "S"
+    return (x, y), (
+        f"SRTM {side}² tile {name}: cells {x:.1f} m east-west × {y:.1f} m north-south "
+        f"({arcsec}″ at {abs(centre):g}° {hemisphere}, WGS84)"
+    )
+
+
 def read_hgt(path: pathlib.Path, *, flip_ns: bool, height_scale: float):
-    """Returns (heights float32 north-up, nodata mask or None, notes, default cell size m)."""
+    """Returns (heights float32 north-up, nodata mask or None, notes, default cell:
+    (x, y) metres from the tile name, or the square 90/30 m fallback)."""
     size = file_size(path)
     side = None
     for s in HGT_SIDES:
@@ -51,12 +93,8 @@ def read_hgt(path: pathlib.Path, *, flip_ns: bool, height_scale: float):
     if not mask.any():
         mask = None
     heights = codes_to_metres(codes, height_scale, 0.0, flip_ns)
-    cell = HGT_SIDES[side]
-    notes = [
-        f"SRTM {side}² tile: cell size {cell:g} m is approximate "
-        f"({'3' if side == 1201 else '1'} arc-second; east-west spacing shrinks with latitude)"
-    ]
-    return heights, mask, notes, cell
+    cell, note = _tile_cells(path, side)
+    return heights, mask, [note], cell
 
 
 def write_hgt(heights: np.ndarray, tmp_path: pathlib.Path, final_path, *, flip_ns: bool,

@@ -19,11 +19,11 @@ header     ``TERRAGEN`` then ``TERRAIN `` (16 bytes)
 
 Height rule: metres = (BaseHeight + Elevation × HeightScale / 65536) × SCAL_z
 × ``height_scale`` (terrain units → metres by the SCAL chunk, 30 m a unit
-by default). Cell size defaults to SCAL_x. Rows are flipped to north-up
+by default). Cell size defaults to (SCAL_x, SCAL_y). Rows are flipped to north-up
 (``flip_ns=True`` keeps the file's south-first order). A ``.ter`` cannot
 hold no-data.
 
-The writer stores SCAL = (cell_size_m,)·3, picks the integer BaseHeight
+The writer stores SCAL = (cell_size_m, north-south spacing, cell_size_m), picks the integer BaseHeight
 nearest the middle of the range and the smallest HeightScale that holds
 it, so the int16 range is used fully; a written file reads back within
 one quantisation step (HeightScale / 65536 terrain units, at least
@@ -138,7 +138,8 @@ def _parse(path, data: bytes, flip_ns: bool, height_scale: float):
     if not all(math.isfinite(v) and v > 0 for v in (sx, sy, sz)):
         raise HeightmapError(path, f"invalid SCAL chunk {scal}: scales must be finite and > 0")
     if not (sx == sy == sz):
-        notes.append(f"non-uniform SCAL {sx:g}, {sy:g}, {sz:g} m: cell size from x, heights from z")
+        notes.append(f"non-uniform SCAL {sx:g}, {sy:g}, {sz:g} m: cells {sx:g} m east-west × "
+                     f"{sy:g} m north-south, heights from z")
     height_scale_units, base_height = hs_bh
     scale = sz * height_scale / 65536.0 * height_scale_units
     offset = sz * height_scale * base_height
@@ -146,11 +147,11 @@ def _parse(path, data: bytes, flip_ns: bool, height_scale: float):
     heights = (src * scale + offset).astype(np.float32)
     if not np.all(np.isfinite(heights)):
         raise HeightmapError(path, f"height_scale={height_scale:g} overflows float32 heights")
-    return heights, notes, sx
+    return heights, notes, (sx, sy)
 
 
 def write_ter(heights: np.ndarray, tmp_path: pathlib.Path, final_path, *, flip_ns: bool,
-              height_scale: float, cell_size_m: float) -> None:
+              height_scale: float, cell_size_m: float, cell_size_y_m: float | None = None) -> None:
     rows, cols = heights.shape
     if rows > 32767 or cols > 32767:
         raise HeightmapError(final_path, f"{cols}×{rows} is too large for a .ter (at most 32767 a side)")
@@ -180,7 +181,8 @@ def write_ter(heights: np.ndarray, tmp_path: pathlib.Path, final_path, *, flip_n
     parts = [TER_MAGIC, b"SIZE", struct.pack("<hh", min(rows, cols) - 1, 0)]
     if rows != cols:
         parts += [b"XPTS", struct.pack("<hh", cols, 0), b"YPTS", struct.pack("<hh", rows, 0)]
-    parts += [b"SCAL", struct.pack("<3f", sc, sc, sc), b"ALTW", struct.pack("<hh", hscale, base)]
+    sy = sc if cell_size_y_m is None else float(np.float32(cell_size_y_m))
+    parts += [b"SCAL", struct.pack("<3f", sc, sy, sc), b"ALTW", struct.pack("<hh", hscale, base)]
     tail = (b"\0\0" if (rows * cols) % 2 else b"") + b"EOF "
     with open(tmp_path, "wb") as fh:
         fh.write(b"".join(parts))

@@ -433,3 +433,13 @@ def test_colours_are_linear_with_alpha_one():
         np.testing.assert_array_equal(np.float32(v[:3]), plan.layers[0].colours_linear[k])
     rgb = mat.node_tree.nodes["RTC L2 Colour"].outputs[0].default_value
     np.testing.assert_array_equal(np.float32(tuple(rgb)[:3]), plan.layers[2].colours_linear[0])
+
+
+def test_solid_view_colour_follows_the_base_layer():
+    """Not Blender's default grey in Solid view: the mean of the base layer's colours."""
+    plan = small_plan()
+    mat = build_terrain_material(plan)
+    want = np.asarray(plan.layers[0].colours_linear, np.float64).mean(axis=0)
+    np.testing.assert_allclose(tuple(mat.diffuse_color)[:3], want, atol=1e-6)
+    assert mat.diffuse_color[3] == 1.0
+    assert np.ptp(want) > 0 or abs(want[0] - 0.8) > 0.01         # not the default 0.8 grey

@@ -167,13 +167,13 @@ def test_the_printed_hint_compiles_every_shader(tmp_path):
 # big terrains: a coarse patch mesh displaced by the height texture
 # ---------------------------------------------------------------------------
 
-def _big_scene(tmp_path, n=1025, mesh="adaptive"):
+def _big_scene(tmp_path, n=1025, mesh="adaptive", cell_y=None):
     y, x = np.mgrid[0:n, 0:n]
     z = 0.5 + 0.3 * np.sin(x / 61.0) * np.cos(y / 47.0) + 0.15 * np.sin((x + 2 * y) / 23.0)
     (tmp_path / "big.r16").write_bytes((z * 65535).astype("<u2").tobytes())
     scene = load_scene(ROOT / "scenes" / "default.toml")
     scene.terrain = dataclasses.replace(scene.terrain, path=str(tmp_path / "big.r16"),
-                                        generator=None, cell_size_m=1.0,
+                                        generator=None, cell_size_m=1.0, cell_size_y_m=cell_y,
                                         elevation_range_m=(0.0, 150.0), mesh=mesh)
     scene.camera = dataclasses.replace(scene.camera, x_m=0.0, y_m=-0.35 * n,
                                        height_above_terrain_m=40.0, pitch_deg=-12.0)
@@ -206,8 +206,11 @@ def test_a_big_map_exports_a_small_displaced_rib(tmp_path):
 
 
 @needs_aqsis
-def test_a_displaced_terrain_renders_clean_and_like_the_full_patch_mesh(tmp_path):
-    scene = _big_scene(tmp_path)
+@pytest.mark.parametrize("cell_y", [None, 1.6], ids=["square", "non-square"])
+def test_a_displaced_terrain_renders_clean_and_like_the_full_patch_mesh(tmp_path, cell_y):
+    """The displacement shader reads the heights at the patch mesh's samples (with
+    non-square cells too: cellx, celly)."""
+    scene = _big_scene(tmp_path, cell_y=cell_y)
     pictures = {}
     for mesh in ("full", "adaptive"):
         s = dataclasses.replace(scene, terrain=dataclasses.replace(scene.terrain, mesh=mesh))

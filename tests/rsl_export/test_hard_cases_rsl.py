@@ -126,7 +126,7 @@ def test_hard_case_rsl_evaluates_like_the_reference(case, exports):
     scene, hm, out, _ = exports(case)
     _, _, pts, nrm = case.make()
     if pts is None:
-        pts, nrm = reference.grid_points_normals(hm.heights, hm.cell_size_m)
+        pts, nrm = reference.grid_points_normals(hm.heights, *hm.cell_xy_m)
     plan = plan_for(scene, hm)
     ev = rp.Evaluator(rp.check_shader_file(out / "terrain_shader.sl"), noise=noise3,
                       ambient=(0.2, 0.2, 0.2), distant=[((0.3, -0.4, 0.866), (2.0, 2.0, 2.0))])

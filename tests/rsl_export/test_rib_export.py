@@ -30,11 +30,11 @@ from rtc_terrain.terrain_model.terrain import plan_for, sun_direction, terrain_h
 _F32 = np.float32
 
 
-def hills(rows=31, cols=41, cell=5.0):
+def hills(rows=31, cols=41, cell=5.0, cell_y=None):
     r, c = np.mgrid[0:rows, 0:cols]
     h = 30 * np.exp(-((r - rows * 0.4) ** 2 + (c - cols * 0.55) ** 2) / (rows * cols * 0.08)) \
         + 3 * np.sin(c * 0.4) + 10
-    return Heightmap(h.astype(np.float32), cell)
+    return Heightmap(h.astype(np.float32), cell, cell_size_y_m=cell_y)
 
 
 def scene_with(camera=None, image=None, sun=None, ambient=None, name="RIB test") -> Scene:
@@ -158,12 +158,13 @@ def _control_points(doc):
     return grid
 
 
-def test_patch_mesh_is_the_heightmap_plus_a_phantom_ring(tmp_path):
-    out, doc, hm = export(tmp_path, scene_with(camera=WHOLE_MAP))
+@pytest.mark.parametrize("cell_y", [None, 7.5], ids=["square", "non-square"])
+def test_patch_mesh_is_the_heightmap_plus_a_phantom_ring(tmp_path, cell_y):
+    out, doc, hm = export(tmp_path, scene_with(camera=WHOLE_MAP), hills(cell_y=cell_y))
     cp = _control_points(doc)            # its tiles, reassembled
     assert cp.shape == (hm.rows + 2, hm.cols + 2, 3)
     assert not doc.find("Patch")
-    pts, _ = ref.grid_points_normals(hm.heights, hm.cell_size_m)     # north-up rows
+    pts, _ = ref.grid_points_normals(hm.heights, *hm.cell_xy_m)     # north-up rows
     inner = cp[1:-1, 1:-1]
     assert np.array_equal(inner.astype(_F32), pts[::-1])             # rows run south -> north
     # the ring continues the edge linearly: P_-1 = 2 P_0 - P_1
@@ -216,7 +217,7 @@ def test_decimation_keeps_every_nth_sample_at_its_true_position(tmp_path):
     rows = [0, 4, 8, 10]
     cols = [0, 4, 8, 12, 13]
     assert cp.shape == (len(rows) + 2, len(cols) + 2, 3)
-    pts, _ = ref.grid_points_normals(hm.heights, hm.cell_size_m)
+    pts, _ = ref.grid_points_normals(hm.heights, *hm.cell_xy_m)
     want = pts[np.ix_(rows, cols)][::-1]
     assert np.array_equal(cp[1:-1, 1:-1].astype(_F32), want)
     rib = (out / "terrain.rib").read_text()

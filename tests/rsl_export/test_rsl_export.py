@@ -419,7 +419,7 @@ def test_shader_computes_what_the_reference_computes(tmp_path):
     scene = tree_scene()
     out, _, _ = export(tmp_path, scene, hm)
     plan = plan_for(scene, hm)
-    pts, nrm = ref.grid_points_normals(hm.heights, hm.cell_size_m)
+    pts, nrm = ref.grid_points_normals(hm.heights, *hm.cell_xy_m)
     ambient, distant = _lights_from_rib(out)
     ev = rp.Evaluator(checked(out), noise=noise3, ambient=ambient, distant=distant)
     ci, oi = ev.shade(pts, nrm)

@@ -352,3 +352,40 @@ def test_real_blender_gui_undo_render_and_screenshot(extension_zip, tmp_path):
     assert result["tab"] == "RTC" and result["screenshot"] > 0
     if os.environ.get("RTC_UPDATE_SCREENSHOT") == "1":
         shutil.copy(tmp_path / "screenshot-sidebar.png", ROOT / "docs" / "screenshot-sidebar.png")
+
+
+@pytest.mark.render
+def test_real_blender_newcomer_first_minutes(extension_zip, tmp_path):
+    """tools/gui_proof.py in the real GUI: a shipped DEM imported with the dialog's defaults
+    comes in at its true size, the camera and the 3D view find it, Render runs as Blender's
+    job into the unsaved file's default output (no temporaries left), and undoing Show
+    Coverage puts the viewport's shading back."""
+    why = _real_blender_available()
+    if why:
+        pytest.skip(why)
+    shutil.copy(extension_zip, tmp_path / "rtc_terrain.zip")
+    shutil.copy(ROOT / "tools" / "gui_proof.py", tmp_path / "gui_proof.py")
+    for f in ("maunga_whau_nz.r16", "maunga_whau_nz.json"):
+        shutil.copy(ROOT / "scenes" / "dems" / f, tmp_path / f)
+    (tmp_path / "user").mkdir()
+    (tmp_path / "home").mkdir()
+    cmd = [str(REAL_BLENDER), "-v", f"{tmp_path}:/mnt/t", "--xvfb", "env",
+           "BLENDER_USER_RESOURCES=/mnt/t/user", "HOME=/mnt/t/home", "blender",
+           "--factory-startup", "--python", "/mnt/t/gui_proof.py", "--", "/mnt/t/rtc_terrain.zip",
+           "/mnt/t/maunga_whau_nz.r16", "/mnt/t/out"]
+    env = dict(os.environ, XVFB_SCREEN="1920x1080x24")
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=480, env=env)
+    lines = [ln[len("GUI-PROOF: "):] for ln in proc.stdout.splitlines()
+             if ln.startswith("GUI-PROOF: ")]
+    assert lines and lines[-1] == "done", proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "import with defaults {'FINISHED'}" in lines
+    assert "terrain RTC Terrain 87 x 61 cell 10.0 m, relief 101.0 m" in lines
+    assert "render (invoke) {'RUNNING_MODAL'}" in lines           # Blender's render job
+    assert any(ln.startswith("rendered /mnt/t/home/RTC Terrain/rtc_render.png") for ln in lines)
+    assert "temporaries left []" in lines
+    assert any(ln.startswith("after undo: preview False") and ln.endswith("restored")
+               for ln in lines)
+    assert (tmp_path / "home" / "RTC Terrain" / "rtc_render.png").stat().st_size > 0
+    for name in ("sidebar-new-scene", "imported-viewport", "render-in-progress",
+                 "coverage-preview"):
+        assert (tmp_path / "out" / f"{name}.png").stat().st_size > 0

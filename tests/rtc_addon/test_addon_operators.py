@@ -232,7 +232,8 @@ def test_import_heightmap_r16(props, tmp_path):
     assert bpy.ops.rtc.import_heightmap(filepath=str(path), flip_ns=True, height_scale=2.0,
                                         use_cell_size=True, cell_size_m=5.0) == {"FINISHED"}
     obj = bpy.data.objects[operators_terrain.TERRAIN_NAME]
-    assert len(bpy.data.objects) == objects + 1
+    assert len(bpy.data.objects) == objects + 2                 # the terrain and its camera
+    assert bpy.context.scene.camera.name == "RTC Camera"        # framed on the new terrain
     assert props.terrain_object == obj
     assert (obj["rtc_rows"], obj["rtc_cols"], obj["rtc_cell_size_m"]) == (17, 17, 5.0)
     expected = load_heightmap(path, flip_ns=True, height_scale=2.0, cell_size_m=5.0)
@@ -352,7 +353,52 @@ def test_generate_terrain(props):
     seed = props.terrain.generator.seed
     bpy.ops.rtc.generate_terrain(new_seed=True)
     assert props.terrain.generator.seed != seed
-    assert [o.name for o in bpy.data.objects] == [operators_terrain.TERRAIN_NAME]
+    assert sorted(o.name for o in bpy.data.objects) == ["RTC Camera", operators_terrain.TERRAIN_NAME]
+
+
+def _camera(props):
+    c = props.camera
+    return (c.x_m, c.y_m, c.height_above_terrain_m, c.heading_deg, c.pitch_deg)
+
+
+def test_the_camera_finds_a_new_terrain_unless_it_was_set_on_purpose(props, tmp_path):
+    """Import/generate frame the camera (the whole terrain in view); a scene file's camera
+    is kept for a regenerated terrain but not for another heightmap; one edited by hand is
+    always kept; Frame Terrain frames it again."""
+    from rtc_terrain.terrain_model.dicing import camera_frame
+    from rtc_terrain.terrain_model.terrain import load_terrain
+
+    bpy.ops.rtc.load_scene(filepath=str(ROOT / "scenes" / "default.toml"))
+    assert props.camera_source == "FILE"
+    from_file = _camera(props)
+    bpy.ops.rtc.generate_terrain()
+    assert _camera(props) == from_file                         # the preset's own view
+
+    path = tmp_path / "ramp.r16"
+    write_r16(path, rows=61, cols=41)
+    assert bpy.ops.rtc.import_heightmap(filepath=str(path), width=41, use_cell_size=True,
+                                        cell_size_m=10.0) == {"FINISHED"}
+    assert props.camera_source == "AUTO" and _camera(props) != from_file
+    scene = convert.props_to_scene(props)
+    hm = load_terrain(scene)
+    eye, rot, tan_h = camera_frame(scene, hm)
+    corners = np.array([[sx * 200, sy * 300, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
+    local = (corners - eye) @ rot
+    assert np.all(-local[:, 2] > 0) and np.all(np.abs(local[:, 0] / -local[:, 2]) <= tan_h)
+    cam_obj = bpy.context.scene.camera
+    np.testing.assert_allclose(cam_obj.matrix_world.translation, eye, atol=1e-3)
+    assert all(space.clip_end >= 4 * 600 for win in bpy.context.window_manager.windows
+               for area in win.screen.areas for space in area.spaces
+               if space.type == "VIEW_3D")
+    assert bpy.context.window_manager.windows
+
+    props.camera.height_above_terrain_m = 123.0                # by hand
+    assert props.camera_source == "USER"
+    assert bpy.ops.rtc.import_heightmap(filepath=str(path), width=41, use_cell_size=True,
+                                        cell_size_m=5.0) == {"FINISHED"}
+    assert props.camera.height_above_terrain_m == 123.0
+    assert bpy.ops.rtc.frame_terrain() == {"FINISHED"}
+    assert props.camera_source == "AUTO" and props.camera.height_above_terrain_m != 123.0
 
 
 def test_generate_decimated_terrain_records_the_exact_factor_and_rms(props):
@@ -492,6 +538,43 @@ def test_preview_toggle_shows_and_removes_without_leftovers(props):
     assert props.coverage_restore == ""
 
 
+def test_undo_of_show_coverage_puts_the_viewports_back(props):
+    """Screens are not undone: after Ctrl+Z of Show Coverage the 3D views return to their
+    own shading (not left in Solid › Attribute), Redo shows the colours again, and a later
+    Show/Hide pair restores the user's shading, not the preview's."""
+    small_generator(props, 17)
+    bpy.ops.rtc.generate_terrain()
+    obj_name = props.terrain_object.name
+    for win in bpy.context.window_manager.windows:
+        for area in win.screen.areas:
+            if area.type == "VIEW_3D":
+                area.spaces.active.shading.type = "MATERIAL"
+    before = view3d_shadings()
+    assert before and ("SOLID", "VERTEX") not in before
+    bpy.ops.ed.undo_push(message="before the preview")
+    assert bpy.ops.rtc.toggle_coverage_preview() == {"FINISHED"}
+    bpy.ops.ed.undo_push(message="Show Coverage")
+    assert set(view3d_shadings()) == {("SOLID", "VERTEX")}
+
+    bpy.ops.ed.undo()
+    props = bpy.context.scene.rtc
+    assert not props.coverage_preview
+    assert bpy.data.objects[obj_name].data.color_attributes.get(preview_overlay.ATTRIBUTE) is None
+    assert view3d_shadings() == before
+
+    bpy.ops.ed.redo()
+    props = bpy.context.scene.rtc
+    assert props.coverage_preview
+    assert set(view3d_shadings()) == {("SOLID", "VERTEX")}
+    bpy.ops.ed.undo()
+    assert view3d_shadings() == before
+
+    props = bpy.context.scene.rtc
+    assert bpy.ops.rtc.toggle_coverage_preview() == {"FINISHED"}
+    assert bpy.ops.rtc.toggle_coverage_preview() == {"FINISHED"}
+    assert view3d_shadings() == before
+
+
 def test_preview_matches_the_model_for_a_child_layer(props):
     """Colours = the model's effective mask (own × ancestors) classified full/band/none."""
     bpy.ops.rtc.load_scene(filepath=str(ROOT / "scenes" / "default.toml"))
@@ -515,6 +598,18 @@ def test_preview_matches_the_model_for_a_child_layer(props):
     want = (eff > 0).astype(int) + (eff >= 1).astype(int)
     np.testing.assert_array_equal(got, want)
     assert (want == 0).any() and (want == 2).any()
+    # every layer's preview mask is the model's, bit for bit — also where a layer's crossover
+    # noise was computed only on its bands (the first selection of a layer, fast)
+    partial = 0
+    entry = preview_overlay._terrain_cache(obj)
+    for i, lp in enumerate(plan.layers):
+        props.active_layer_index = i
+        rn = preview_overlay._crossover_where_needed(entry, lp)
+        partial += rn is not None and rn[0].size < len(points.reshape(-1, 3)) // 2
+        np.testing.assert_array_equal(preview_overlay.effective_mask(bpy.context),
+                                      effective_mask_of(plan, i, points, normals).reshape(-1),
+                                      err_msg=lp.name)
+    assert partial >= 1
     bpy.ops.rtc.toggle_coverage_preview()
 
 
@@ -587,10 +682,22 @@ def test_export_and_render_with_aqsis_from_the_panel(props, tmp_path):
     assert (tmp_path / "rsl" / "terrain_shader.slx").is_file()
 
 
-def test_export_relative_folder_needs_a_saved_blend(props):
-    props.export_dir = "//rsl/"
-    with pytest.raises(RuntimeError, match="not saved yet"):
-        bpy.ops.rtc.export_rsl()
+def test_export_and_render_work_in_an_unsaved_file(props, tmp_path, monkeypatch):
+    """The defaults (//...) in a file never saved go to ~/RTC Terrain, and the report says so."""
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert not bpy.data.filepath
+    small_generator(props, 17)
+    props.image.width, props.image.height, props.image.samples = 16, 12, 1
+    props.export_dir, props.render_filepath = "//rsl/", "//renders/terrain.png"
+    assert bpy.ops.rtc.export_rsl() == {"FINISHED"}
+    assert (tmp_path / "RTC Terrain" / "rsl" / "terrain.rib").is_file()
+    assert bpy.ops.rtc.render_image() == {"FINISHED"}
+    assert (tmp_path / "RTC Terrain" / "renders" / "terrain.png").is_file()
+    from rtc_terrain.rtc_addon.operators_render import output_path
+
+    path, remark = output_path("//renders/terrain.png")
+    assert path == tmp_path / "RTC Terrain" / "renders" / "terrain.png"
+    assert remark == f" (the .blend is not saved yet, so // is {tmp_path / 'RTC Terrain'})"
 
 
 @pytest.mark.render
@@ -618,3 +725,54 @@ def test_render_refuses_an_unknown_extension(props, tmp_path):
     props.render_filepath = str(tmp_path / "x.gif")
     with pytest.raises(RuntimeError, match="unsupported image extension"):
         bpy.ops.rtc.render_image()
+
+
+# --------------------------------------------------------------------------
+# The preset gallery
+# --------------------------------------------------------------------------
+
+
+def test_every_preset_has_a_thumbnail_in_the_gallery(props):
+    from rtc_terrain.rtc_addon import presets
+
+    items = presets.preset_items()
+    stems = [p.stem for p in sorted((ROOT / "scenes").glob("*.toml"))]
+    assert sorted(i[0] for i in items) == stems and items[0][0] == "default"
+    missing = [s for s in stems if not (ROOT / "scenes" / "thumbnails" / f"{s}.png").is_file()]
+    assert not missing, f"run tools/make_thumbnails.py: no thumbnail for {missing}"
+    pcoll = presets._state["previews"]                 # loaded as previews (icon ids come
+    assert all(tuple(pcoll[s].image_size) == (192, 120) for s in stems)   # with a GUI only)
+    titles = {i[0]: i[1] for i in items}
+    assert titles["default"] == scene_io.load_scene(ROOT / "scenes" / "default.toml").name
+
+
+def test_load_preset_loads_and_builds_the_look(props):
+    bpy.context.window_manager.rtc_preset = "desert"
+    assert bpy.ops.rtc.load_preset() == {"FINISHED"}
+    want = scene_io.load_scene(ROOT / "scenes" / "desert.toml")
+    assert props.name == want.name and props.camera_source == "FILE"
+    assert props.terrain_object is not None and props.terrain_object.active_material is not None
+    assert bpy.context.scene.camera is not None
+
+
+def test_shipped_dems_import_at_true_size_with_the_dialogs_defaults(props):
+    """No option set: the sidecar gives width, elevation range and cells."""
+    path = ROOT / "scenes" / "dems" / "maunga_whau_nz.r16"
+    assert bpy.ops.rtc.import_heightmap(filepath=str(path)) == {"FINISHED"}
+    obj = props.terrain_object
+    assert (obj["rtc_cols"], obj["rtc_rows"], obj["rtc_cell_size_m"]) == (87, 61, 10.0)
+    # like an importer: the new terrain alone is selected and active (the views frame it)
+    assert list(bpy.context.view_layer.objects.selected) == [obj]
+    assert bpy.context.view_layer.objects.active == obj
+    assert obj["rtc_range_m"] == pytest.approx(101.0, abs=0.01)
+
+
+def test_a_raw_without_metadata_gets_its_plausible_widths_in_the_dialogs_words(props, tmp_path):
+    path = tmp_path / "volcano.r16"
+    (path).write_bytes((ROOT / "scenes" / "dems" / "maunga_whau_nz.r16").read_bytes())
+    with pytest.raises(RuntimeError) as err:
+        bpy.ops.rtc.import_heightmap(filepath=str(path))
+    msg = str(err.value)
+    assert "87 × 61 or 61 × 87 fit" in msg and "set Width to 87 or 61 in the import options" in msg
+    assert "width=" not in msg
+    assert bpy.ops.rtc.import_heightmap(filepath=str(path), width=87) == {"FINISHED"}

@@ -115,6 +115,15 @@ def draw_all(context):
     return out
 
 
+TERRAIN_PANELS = ("RTC_PT_terrain", "RTC_PT_terrain_file", "RTC_PT_terrain_generator",
+                  "RTC_PT_terrain_mesh")
+
+
+def terrain_log(logs):
+    """The Terrain panel and its sub-panels, drawn one after the other."""
+    return [entry for name in TERRAIN_PANELS for entry in logs[name]]
+
+
 def draw_list(context, props, filter_name=""):
     """filter_items + draw_item of the layer UIList for the visible items; their logs."""
     ul = ui_lists.RTC_UL_layers
@@ -183,9 +192,11 @@ def test_root_selected(props):
     assert ("template_list", ("RTC_UL_layers", "layers"), {"rows": 6}) in layers
     render = ops_drawn(logs["RTC_PT_render"])
     assert render == ["rtc.build_terrain", "rtc.render_image", "rtc.export_rsl"]
+    # Build, Render and Export at the top of the tab, without scrolling
+    assert ops_drawn(logs["RTC_PT_scene"])[-3:] == render
     terrain = ops_drawn(logs["RTC_PT_terrain"])
-    assert "rtc.import_heightmap" in terrain and "rtc.generate_terrain" in terrain
-    drawn = {p for _, p in props_drawn(logs["RTC_PT_terrain"])}
+    assert terrain == ["rtc.import_heightmap", "rtc.generate_terrain"]
+    drawn = {p for _, p in props_drawn(terrain_log(logs))}
     assert {"kind", "seed", "height_scale", "cell_size_m", "flip_ns", "subdivision_viewport",
             "subdivision_render"} <= drawn
 
@@ -226,12 +237,46 @@ def test_layer_with_all_conditions_on(props):
     logs = draw_all(bpy.context)
     cond = logs["RTC_PT_layer_conditions"]
     labels = [kw.get("heading", "") for name, _, kw in cond if name == "row"]
-    assert "Min Height (m)" in labels and "Max Slope (°)" in labels
+    texts = [kw.get("text", "") for name, _, kw in cond if name == "label"]
+    assert "Min Height" in labels and "Max Slope" in labels
+    assert texts == ["Height, metres", "Slope, degrees"]       # the unit on its own line
     c.height_unit = "ratio"
     logs = draw_all(bpy.context)
-    labels = [kw.get("heading", "") for name, _, kw in logs["RTC_PT_layer_conditions"]
-              if name == "row"]
-    assert "Min Height (ratio)" in labels
+    assert [kw.get("text", "") for name, _, kw in logs["RTC_PT_layer_conditions"]
+            if name == "label"][0] == "Height, ratio of the relief"
+
+
+#: Characters a property label in a split layout shows at the default sidebar width and UI
+#: scale 1.0 (the left 40 %; a checkbox's text has the right 60 %), as the real Blender 4.3
+#: shows them (docs/screenshots/)
+LABEL_CHARS = 16
+CHECKBOX_CHARS = 24
+
+
+def test_no_split_label_is_cut_at_the_default_sidebar_width(props):
+    """Row headings and prop texts of split layouts stay within what the default sidebar
+    shows (a heuristic in characters; the screenshots are the judge)."""
+    select(props, "Snow")
+    c = props.layers[props.active_layer_index].conditions
+    c.use_min_height = c.use_max_height = c.use_min_slope = c.use_max_slope = True
+    long = []
+    for unit in ("metres", "ratio", "above_water"):
+        c.height_unit = unit
+        for panel, log in draw_all(bpy.context).items():
+            for name, args, kw in log:
+                if name == "row":
+                    text = kw.get("heading")
+                elif name == "prop":
+                    data, prop = args
+                    rna = data.bl_rna.properties[prop]
+                    text = kw.get("text", rna.name)
+                else:
+                    continue
+                limit = CHECKBOX_CHARS if name == "prop" and rna.type == "BOOLEAN" \
+                    else LABEL_CHARS
+                if text and len(text) > limit:
+                    long.append((panel, text))
+    assert not long, sorted(set(long))
 
 
 def test_collapsed_parent_hides_its_children(props):
@@ -260,14 +305,14 @@ def test_disabled_layer_row_is_inactive(props):
 @pytest.mark.parametrize("kind", KINDS)
 def test_terrain_panel_draws_every_generator_kind(props, kind):
     props.terrain.generator.kind = kind
-    log = draw_all(bpy.context)["RTC_PT_terrain"]
+    log = terrain_log(draw_all(bpy.context))
     drawn = {p for _, p in props_drawn(log)}
     assert set(GENERATOR_PARAMS[kind]) <= drawn
 
 
 def test_terrain_panel_with_a_file(props):
     bpy.ops.rtc.load_scene(filepath=str(ROOT / "scenes" / "ruapehu.toml"))
-    log = draw_all(bpy.context)["RTC_PT_terrain"]
+    log = terrain_log(draw_all(bpy.context))
     drawn = {p for _, p in props_drawn(log)}
     assert {"path", "format", "raw_width", "byte_order", "nodata", "use_elevation_range",
             "elevation_range_m"} <= drawn
@@ -282,7 +327,7 @@ def test_preview_on_and_uninitialised_scene(props):
     props.coverage_preview = False
     props.layers.clear()
     logs = draw_all(bpy.context)
-    assert set(logs) == {"RTC_PT_scene"}
+    assert set(logs) == {"RTC_PT_scene", "RTC_PT_presets"}     # a newcomer can pick a look
     assert ops_drawn(logs["RTC_PT_scene"]) == ["rtc.new_scene", "rtc.load_scene"]
 
 
@@ -304,3 +349,11 @@ def test_import_operator_draw(props):
     assert {"format", "bits", "width", "byte_order", "flip_ns", "height_scale", "use_cell_size",
             "cell_size_m", "use_elevation_range", "elevation_range_m", "nodata",
             "decimate"} <= drawn
+    assert not [kw for name, _, kw in log if name == "label"]      # no file: nothing to say
+    # a chosen DEM with a sidecar: the dialog says what the file sets
+    values["filepath"] = str(ROOT / "scenes" / "dems" / "maunga_whau_nz.r16")
+    log = []
+    RTC_OT_import_heightmap.draw(types.SimpleNamespace(layout=Recorder(log), bl_rna=rna,
+                                                       **values), bpy.context)
+    text = " ".join(kw.get("text", "") for name, _, kw in log if name == "label")
+    assert text.startswith("From the file") and "87 × 61 samples" in text

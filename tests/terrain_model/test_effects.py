@@ -156,7 +156,7 @@ def test_plan_for_uses_the_scenes_water_level_and_warns_when_the_water_is_off():
 
 def test_reference_masks_follow_the_water_level():
     hm = ramp_map()
-    pts, nrm = ref.grid_points_normals(hm.heights, hm.cell_size_m)
+    pts, nrm = ref.grid_points_normals(hm.heights, *hm.cell_xy_m)
     heights = pts[..., 2]
     slopes = ref.slope_degrees(nrm)
     for level in (2.0, 9.0):

@@ -380,10 +380,12 @@ def test_hgt_golden(tmp_path):
     assert hm.heights.shape == (1201, 1201) and hm.format == "hgt"
     assert hm.heights[0, 0] == 1234 and hm.heights[0, -1] == -50
     assert hm.heights[-1, 0] == 8848 and hm.heights[-1, -1] == 7
-    assert hm.cell_size_m == 90.0
-    assert any("approximate" in n for n in hm.notes)
+    # true WGS84 spacing of 3″ at the tile's centre, 0.5° N (test_geo_cells.py has the formulas)
+    assert hm.cell_xy_m == pytest.approx((92.763, 92.145), abs=1e-3)
+    assert any("N00E000" in n and "WGS84" in n for n in hm.notes)
     assert hm.nodata_mask is None
-    assert load_heightmap(p, cell_size_m=92.6).cell_size_m == 92.6
+    square = load_heightmap(p, cell_size_m=92.6)
+    assert square.cell_size_m == 92.6 and square.cell_size_y_m is None
     assert load_heightmap(p, flip_ns=True).heights[0, 0] == 8848
     assert load_heightmap(p, height_scale=2.0).heights[0, 0] == 2468
 
@@ -393,7 +395,8 @@ def test_hgt_3601_cell_size(tmp_path):
     with open(p, "wb") as fh:
         fh.truncate(2 * 3601 * 3601)  # all zeros (sparse)
     hm = load_heightmap(p)
-    assert hm.heights.shape == (3601, 3601) and hm.cell_size_m == 30.0
+    assert hm.heights.shape == (3601, 3601)
+    assert hm.cell_xy_m == pytest.approx((30.921, 30.715), abs=1e-3)  # 1″ at 0.5° N, WGS84
 
 
 def test_hgt_wrong_size(tmp_path):
@@ -581,7 +584,7 @@ def test_ter_rejects_elevation_range(tmp_path):
 
 @needs_shared
 @pytest.mark.parametrize("name", ["jacksboro_fault_tn", "rocky_mountain_np_co", "maunga_whau_nz"])
-def test_shared_dems(name):
+def test_shared_dems(name, tmp_path):
     meta = json.loads((DEMS / f"{name}.json").read_text())
     lo, hi = meta["min_elevation_m"], meta["max_elevation_m"]
     hm = load_heightmap(DEMS / f"{name}.r16", width=meta["width"], elevation_range_m=(lo, hi))
@@ -590,8 +593,9 @@ def test_shared_dems(name):
     assert abs(hm.min_m - lo) <= tol and abs(hm.max_m - hi) <= tol
     v = np.fromfile(DEMS / f"{name}.r16", "<u2").reshape(meta["height"], meta["width"])
     np.testing.assert_allclose(hm.heights, lo + v / 65535 * (hi - lo), atol=max(tol, 1e-3) * 0.5)
-    # without the range they follow the plain 16-bit rule value/256
-    plain = load_heightmap(DEMS / f"{name}.r16", width=meta["width"])
+    # without the range (and without the sidecar beside it) they follow the plain 16-bit rule value/256
+    bare = write(tmp_path / f"{name}.r16", (DEMS / f"{name}.r16").read_bytes())
+    plain = load_heightmap(bare, width=meta["width"])
     np.testing.assert_array_equal(plain.heights, (v / 256).astype(np.float32))
 
 

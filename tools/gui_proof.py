@@ -1,0 +1,183 @@
+"""A newcomer's first minutes, scripted in the real Blender GUI (screenshots in OUT).
+
+    ../shared/tools/real-blender.sh -v DIR:/mnt/gui -w /mnt/gui --xvfb \\
+        blender --factory-startup --python /mnt/gui/gui_proof.py -- \\
+        /mnt/gui/rtc_terrain-0.1.0.zip /mnt/gui/maunga_whau_nz.r16 /mnt/gui/out
+
+(``XVFB_SCREEN=1920x1080x24``; DIR holds this script, the extension zip and a DEM with its
+sidecar.) Installs the extension into a clean Blender, opens the RTC tab at the default
+sidebar width and UI scale 1.0, imports the DEM with the dialog's defaults, looks through
+the framed camera, renders from the sidebar into an unsaved file's default output (Blender's
+render job: progress in the render window, Esc would cancel), shows the coverage preview and
+undoes it. Each step prints ``GUI-PROOF: <step> <result>``; the run ends with
+``GUI-PROOF: done`` or ``GUI-PROOF: FAILED``.
+"""
+
+import os
+import subprocess
+import sys
+import traceback
+
+import bpy
+
+argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+ZIP, DEM, OUT = argv[0], argv[1], argv[2]
+os.makedirs(OUT, exist_ok=True)
+bpy.context.preferences.view.show_splash = False
+bpy.context.preferences.view.ui_scale = 1.0
+print("GUI-PROOF: install", bpy.ops.extensions.package_install_files(
+    filepath=ZIP, repo="user_default", enable_on_install=True))
+
+
+def say(*args):
+    print("GUI-PROOF:", *args, flush=True)
+
+
+def shot(name):
+    path = os.path.join(OUT, name)
+    subprocess.run(["import", "-window", "root", path], check=True)
+    say("screenshot", path)
+
+
+def view3d():
+    for win in bpy.context.window_manager.windows:
+        for area in win.screen.areas:
+            if area.type == "VIEW_3D":
+                return win, area
+    raise RuntimeError("no 3D view")
+
+
+def region(area, kind):
+    return next(r for r in area.regions if r.type == kind)
+
+
+def shading():
+    win, area = view3d()
+    sh = area.spaces.active.shading
+    return sh.type, sh.color_type
+
+
+state = {"step": 0, "wait": 0}
+
+
+def step_new_scene(win, area):
+    area.spaces.active.show_region_ui = True
+    with bpy.context.temp_override(window=win, area=area):
+        say("new scene", bpy.ops.rtc.new_scene())
+    return 1.0
+
+
+def step_tab(win, area):
+    region(area, "UI").active_panel_category = "RTC"
+    area.tag_redraw()
+    return 1.5
+
+
+def step_sidebar_shot(win, area):
+    say("sidebar width px", region(area, "UI").width)
+    shot("sidebar-new-scene.png")
+    return 0.2
+
+
+def step_import(win, area):
+    with bpy.context.temp_override(window=win, area=area):
+        say("import with defaults", bpy.ops.rtc.import_heightmap(filepath=DEM))
+    obj = bpy.context.scene.rtc.terrain_object
+    say("terrain", obj.name, obj["rtc_cols"], "x", obj["rtc_rows"], "cell",
+        round(obj["rtc_cell_size_m"], 3), "m, relief", round(obj["rtc_range_m"], 2), "m")
+    area.tag_redraw()
+    return 1.5
+
+
+def step_import_shot(win, area):
+    shot("imported-viewport.png")                 # the 3D view frames the new terrain
+    area.spaces.active.region_3d.view_perspective = "CAMERA"
+    area.tag_redraw()
+    return 1.5
+
+
+def step_camera_shot(win, area):
+    shot("imported-camera-view.png")              # ... and so does the framed camera
+    return 0.2
+
+
+def step_render(win, area):
+    with bpy.context.temp_override(window=win, area=area):
+        say("render (invoke)", bpy.ops.rtc.render_image("INVOKE_DEFAULT"))
+    return 1.0
+
+
+def step_wait_render(win, area):
+    target = os.path.join(os.path.expanduser("~"), "RTC Terrain", "rtc_render.png")
+    if bpy.app.is_job_running("RENDER") or not os.path.isfile(target):
+        state["wait"] += 1
+        if state["wait"] > 240:
+            raise RuntimeError("the render did not finish in 4 minutes")
+        if state["wait"] == 3:
+            shot("render-in-progress.png")
+        state["step"] -= 1                       # run this step again
+        return 1.0
+    say("rendered", target, os.path.getsize(target), "bytes")
+    leftovers = [f for f in os.listdir(os.path.dirname(target)) if ".rtc-tmp" in f]
+    say("temporaries left", leftovers)
+    return 1.5
+
+
+def step_render_shot(win, area):
+    shot("render-window.png")
+    for w in list(bpy.context.window_manager.windows)[1:]:       # close the render window
+        with bpy.context.temp_override(window=w):
+            bpy.ops.wm.window_close()
+    return 1.0
+
+
+def step_coverage(win, area):
+    props = bpy.context.scene.rtc
+    with bpy.context.temp_override(window=win, area=area):
+        bpy.ops.rtc.add_child_layer(name="Summit")
+    c = props.layers[props.active_layer_index].conditions
+    c.height_unit = "ratio"
+    c.use_min_height, c.min_height, c.crossover_height = True, 0.55, 0.15
+    c.use_crossover_noise = True
+    before = shading()
+    with bpy.context.temp_override(window=win, area=area):
+        bpy.ops.ed.undo_push(message="before coverage")
+        say("coverage on", bpy.ops.rtc.toggle_coverage_preview())
+        bpy.ops.ed.undo_push(message="coverage")
+    area.spaces.active.region_3d.view_perspective = "CAMERA"
+    state["before"] = before
+    say("shading", before, "->", shading())
+    area.tag_redraw()
+    return 1.5
+
+
+def step_coverage_shot(win, area):
+    shot("coverage-preview.png")
+    with bpy.context.temp_override(window=win, area=area):
+        bpy.ops.ed.undo()
+    after = shading()
+    say("after undo: preview", bpy.context.scene.rtc.coverage_preview, "shading", after,
+        "restored" if after == state["before"] else "NOT RESTORED")
+    return 0.5
+
+
+STEPS = [step_new_scene, step_tab, step_sidebar_shot, step_import, step_import_shot,
+         step_camera_shot, step_render, step_wait_render, step_render_shot, step_coverage, step_coverage_shot]
+
+
+def tick():
+    try:
+        win, area = view3d()
+        if state["step"] < len(STEPS):
+            fn = STEPS[state["step"]]
+            state["step"] += 1
+            return fn(win, area)
+        say("done")
+    except Exception:
+        traceback.print_exc()
+        say("FAILED")
+    bpy.ops.wm.quit_blender()
+    return None
+
+
+bpy.app.timers.register(tick, first_interval=2.0)
