@@ -14,7 +14,8 @@ import re
 import time
 import typing
 
-from .args import OVERWRITE_FIX, PROG, UsageError, output_file, positive_int, resolution
+from .args import (OVERWRITE_FIX, PROG, UsageError, output_file, positive_float, positive_int,
+                   resolution)
 
 __all__ = ["Command", "COMMANDS", "RENDER", "EXPORT_RSL", "PREVIEW", "say"]
 
@@ -44,10 +45,44 @@ def say(text: str) -> None:
 def _render_arguments(p) -> None:
     p.add_argument("scene", metavar="SCENE.toml", help="scene file")
     p.add_argument("--out", required=True, metavar="OUT.png", help="output PNG")
-    p.add_argument("--samples", type=positive_int, metavar="N", help="override image.samples")
+    quality = p.add_mutually_exclusive_group()
+    quality.add_argument("--samples", type=positive_int, metavar="N",
+                         help="override image.samples")
+    quality.add_argument("--max-error", type=positive_float, metavar="E",
+                         help="the fewest samples whose RMSE against a converged render "
+                              "(8-bit sRGB, 0..1; 1/255 = 0.0039) is at most E, predicted by a "
+                              "short probe of this scene (denoiser and adaptive sampling off)")
+    quality.add_argument("--time-budget", type=positive_float, metavar="SECONDS",
+                         help="the most samples whose render fits in SECONDS, predicted by the "
+                              "probe (which runs first and is not counted)")
     p.add_argument("--res", type=resolution, metavar="WxH", help="override image width/height")
     p.add_argument("--save-blend", metavar="FILE", help="also save the built scene as a .blend")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+
+
+def _choose_quality(args, scene_spec, bpy_scene):
+    """``--max-error`` / ``--time-budget`` (else the scene's ``image.max_error`` /
+    ``image.time_budget_s``): probe, set the samples, say so; the choice or None."""
+    from ..node_groups.probe import choose_samples
+    from ..terrain_model.quality_probe import QualityError
+
+    im = scene_spec.image
+    if args.max_error is not None or args.time_budget is not None:
+        target = (args.max_error or 0.0, args.time_budget or 0.0, "--max-error", "--time-budget")
+    elif args.samples is None:
+        target = (im.max_error, im.time_budget_s, "image.max_error", "image.time_budget_s")
+    else:
+        return None
+    try:
+        choice = choose_samples(bpy_scene, target[0], target[1], error_option=target[2],
+                                budget_option=target[3])
+    except QualityError as err:
+        if target[2] == "--max-error":          # the command line's own options
+            raise UsageError(str(err)) from None
+        raise                                   # the scene file's: one error line too
+    if choice is not None:
+        say(f"quality: {choice.describe()}")
+    return choice
 
 
 def run_render(args) -> int:
@@ -76,13 +111,18 @@ def run_render(args) -> int:
         f"{bpy_scene.cycles.samples} samples ({time.monotonic() - t0:.1f} s)")
     for w in result.warnings:
         say(f"warning: {w}")
+    choice = _choose_quality(args, scene_spec, bpy_scene)
     if blend is not None:
         save_blend(blend, overwrite=args.overwrite, overwrite_fix=OVERWRITE_FIX)
         say(f"saved {blend}")
     progress = RenderProgress()
+    t_render = time.monotonic()
     render_to_file(bpy_scene, out, overwrite=args.overwrite, around=progress,
                    on_temp=progress.cleanup_paths.append, overwrite_fix=OVERWRITE_FIX)
-    say(f"wrote {out} ({time.monotonic() - progress.t0:.1f} s render)")
+    took = time.monotonic() - t_render
+    say(f"wrote {out} ({took:.1f} s render)")
+    if choice is not None:
+        say(f"quality: rendered in {took:.1f} s (predicted {choice.seconds:.1f} s)")
     return 0
 
 

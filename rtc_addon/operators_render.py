@@ -18,7 +18,7 @@ from bpy.props import StringProperty
 from ..terrain_model.errors import OutputError, RTCError
 from .progress import progress
 from .properties import _BLEND_RELATIVE
-from .operators_terrain import absolute, model_scene, settings
+from .operators_terrain import absolute, model_scene, rtc_scene_poll, settings
 
 #: The sidebar's words for "allow replacing the output".
 OVERWRITE_FIX = "tick Overwrite to replace it"
@@ -166,6 +166,7 @@ class RTC_OT_render_image(bpy.types.Operator):
         try:
             result = build(context)
             _report_warnings(self, result)
+            apply_quality_target(self, context)
             render_to_file(context, path, props.render_overwrite)
         except (RTCError, OSError) as err:
             self.report({"ERROR"}, str(err))
@@ -186,6 +187,7 @@ class RTC_OT_render_image(bpy.types.Operator):
         try:
             result = build(context)
             _report_warnings(self, result)
+            apply_quality_target(self, context)
             _make_folder(path)
             self._target = RenderTarget(context.scene, path, overwrite=props.render_overwrite,
                                         file_format=image_format_for(path),
@@ -259,6 +261,50 @@ class RTC_OT_render_image(bpy.types.Operator):
             target.cancel()
 
 
+def apply_quality_target(op, context) -> None:
+    """Render › Target Error / Time Budget: probe the built scene and set its samples
+    (reported, and shown in the panel); nothing without a target. Raises RTCError."""
+    from ..node_groups.probe import choose_samples
+
+    im = context.scene.rtc.image
+    with progress(context, "probing the scene for its quality", 1):
+        choice = choose_samples(context.scene, float(im.max_error), float(im.time_budget_s),
+                                error_option="Target Error", budget_option="Time Budget")
+    if choice is not None:
+        context.window_manager.rtc_quality_prediction = (
+            f"{choice.samples} samples: predicted {choice.seconds:.1f} s, "
+            f"error {choice.error:.4f}")
+        op.report({"INFO"}, f"Quality: {choice.describe()}")
+
+
+class RTC_OT_predict_quality(bpy.types.Operator):
+    """Build the scene and probe it: the samples Target Error or Time Budget would choose,
+    with the predicted time and error (a few short renders)"""
+
+    bl_idname = "rtc.predict_quality"
+    bl_label = "Predict"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        if not _scene_poll(cls, context, "predicting"):
+            return False
+        im = context.scene.rtc.image
+        if not (im.max_error > 0 or im.time_budget_s > 0):
+            cls.poll_message_set("Set a Target Error or a Time Budget first")
+            return False
+        return True
+
+    def execute(self, context):
+        try:
+            build(context)
+            apply_quality_target(self, context)
+        except RTCError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
 class RTC_OT_export_rsl(bpy.types.Operator):
     """Export the scene as RenderMan shading-language modules and a RIB scene (for Aqsis)"""
 
@@ -272,11 +318,9 @@ class RTC_OT_export_rsl(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        scene = getattr(context, "scene", None)
-        if scene is None or not len(scene.rtc.layers):
-            cls.poll_message_set("The scene has no RTC settings yet: press New Scene first")
+        if not rtc_scene_poll(cls, context):
             return False
-        if not (scene.rtc.export_dir or "").strip():
+        if not (context.scene.rtc.export_dir or "").strip():
             cls.poll_message_set("Set an export folder first")
             return False
         return True
@@ -353,6 +397,7 @@ class RTC_OT_toggle_coverage_preview(bpy.types.Operator):
 classes = (
     RTC_OT_build_terrain,
     RTC_OT_render_image,
+    RTC_OT_predict_quality,
     RTC_OT_export_rsl,
     RTC_OT_toggle_coverage_preview,
 )

@@ -47,6 +47,26 @@ def settings(context):
     return props
 
 
+def scene_poll(cls, context, what: str | None = None) -> bool:
+    """An operator's poll: a scene, and (``what`` given) Object Mode "to <what>"."""
+    if getattr(context, "scene", None) is None:
+        cls.poll_message_set("No scene")
+        return False
+    if what is not None and context.mode != "OBJECT":
+        cls.poll_message_set(f"Switch to Object Mode to {what}")
+        return False
+    return True
+
+
+def rtc_scene_poll(cls, context) -> bool:
+    """An operator's poll: the scene has its RTC settings."""
+    scene = getattr(context, "scene", None)
+    if scene is None or not len(scene.rtc.layers):
+        cls.poll_message_set("The scene has no RTC settings yet: press New Scene first")
+        return False
+    return True
+
+
 def absolute(path: str, base: str | None = None) -> str:
     """A usable filesystem path: Blender's ``//`` (relative to the .blend) or
     relative to ``base`` (the scene file's folder)."""
@@ -188,10 +208,7 @@ class RTC_OT_new_scene(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if getattr(context, "scene", None) is None:
-            cls.poll_message_set("No scene")
-            return False
-        return True
+        return scene_poll(cls, context)
 
     def invoke(self, context, event):
         if len(context.scene.rtc.layers) > 1:
@@ -233,10 +250,7 @@ class RTC_OT_load_scene(bpy.types.Operator, ImportHelper):
 
     @classmethod
     def poll(cls, context):
-        if getattr(context, "scene", None) is None:
-            cls.poll_message_set("No scene")
-            return False
-        return True
+        return scene_poll(cls, context)
 
     def execute(self, context):
         try:
@@ -276,11 +290,7 @@ class RTC_OT_save_scene(bpy.types.Operator, ExportHelper):
 
     @classmethod
     def poll(cls, context):
-        scene = getattr(context, "scene", None)
-        if scene is None or not len(scene.rtc.layers):
-            cls.poll_message_set("The scene has no RTC settings yet: press New Scene first")
-            return False
-        return True
+        return rtc_scene_poll(cls, context)
 
     def invoke(self, context, event):
         if not self.filepath:
@@ -398,13 +408,7 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
 
     @classmethod
     def poll(cls, context):
-        if getattr(context, "scene", None) is None:
-            cls.poll_message_set("No scene")
-            return False
-        if context.mode != "OBJECT":
-            cls.poll_message_set("Switch to Object Mode to import a terrain")
-            return False
-        return True
+        return scene_poll(cls, context, "import a terrain")
 
     def invoke(self, context, event):
         if self.properties.is_property_set("filepath") and self.filepath:
@@ -520,13 +524,7 @@ class RTC_OT_generate_terrain(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if getattr(context, "scene", None) is None:
-            cls.poll_message_set("No scene")
-            return False
-        if context.mode != "OBJECT":
-            cls.poll_message_set("Switch to Object Mode to generate a terrain")
-            return False
-        return True
+        return scene_poll(cls, context, "generate a terrain")
 
     def execute(self, context):
         from ..terrain_model.terrain import load_terrain
@@ -567,10 +565,7 @@ class RTC_OT_reset_generator_params(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if getattr(context, "scene", None) is None:
-            cls.poll_message_set("No scene")
-            return False
-        return True
+        return scene_poll(cls, context)
 
     def execute(self, context):
         convert.reset_generator_params(context.scene.rtc.terrain.generator)
@@ -587,11 +582,7 @@ class RTC_OT_frame_terrain(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        scene = getattr(context, "scene", None)
-        if scene is None or not len(scene.rtc.layers):
-            cls.poll_message_set("The scene has no RTC settings yet: press New Scene first")
-            return False
-        return True
+        return rtc_scene_poll(cls, context)
 
     def execute(self, context):
         from ..terrain_model.terrain import load_terrain

@@ -72,13 +72,9 @@ class RTC_OT_load_preset(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if getattr(context, "scene", None) is None:
-            cls.poll_message_set("No scene")
-            return False
-        if context.mode != "OBJECT":
-            cls.poll_message_set("Switch to Object Mode to load a preset")
-            return False
-        return True
+        from .operators_terrain import scene_poll
+
+        return scene_poll(cls, context, "load a preset")
 
     def execute(self, context):
         from .operators_render import build

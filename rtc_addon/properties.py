@@ -394,6 +394,15 @@ class RTC_ImageSettings(PropertyGroup):
     adaptive_threshold: FloatProperty(name="Noise Threshold",
                                       description="Adaptive sampling threshold (0 = off)",
                                       default=0.0, min=0.0, soft_max=1.0, precision=4)
+    max_error: FloatProperty(name="Target Error",
+                             description="Render the fewest samples whose RMSE against a "
+                             "converged render (8-bit sRGB, 1/255 = 0.0039) is at most this, "
+                             "predicted by a short probe of the scene (0 = use Samples)",
+                             default=0.0, min=0.0, soft_max=0.1, precision=4, step=0.1)
+    time_budget_s: FloatProperty(name="Time Budget (s)",
+                                 description="Render the most samples that fit in this many "
+                                 "seconds, predicted by a short probe (0 = use Samples)",
+                                 default=0.0, min=0.0, soft_max=600.0, precision=1)
 
 
 class RTC_SkySettings(PropertyGroup):

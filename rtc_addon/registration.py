@@ -79,6 +79,8 @@ def register():
     _register_classes()
     properties.register_scene_property()
     presets.register()
+    bpy.types.WindowManager.rtc_quality_prediction = bpy.props.StringProperty(
+        name="Quality Prediction", description="What the last probe predicted", default="")
     properties.set_settings_changed_callback(preview_overlay.on_settings_changed)
     for menu, func in import_menu.menus:
         menu.append(func)
@@ -106,6 +108,7 @@ def unregister():
             pass
     properties.set_settings_changed_callback(None)
     presets.unregister()
+    del bpy.types.WindowManager.rtc_quality_prediction
     properties.unregister_scene_property()
     _unregister_classes()
     preview_overlay.clear_cache()

@@ -149,12 +149,8 @@ class RTC_PT_terrain(_SceneSectionPanel, bpy.types.Panel):
         _split(layout).prop(props, "terrain_object", text="Object")
 
 
-class _TerrainSubPanel(_RTCPanel):
+class _TerrainSubPanel(_SceneSectionPanel):
     bl_parent_id = "RTC_PT_terrain"
-
-    @classmethod
-    def poll(cls, context):
-        return _has_layers(context)
 
 
 class RTC_PT_terrain_file(_TerrainSubPanel, bpy.types.Panel):
@@ -454,10 +450,24 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
         col.prop(im, "width", text="Resolution X")
         col.prop(im, "height", text="Y")
         col = layout.column(align=True)
-        col.prop(im, "samples")
-        col.prop(im, "adaptive_threshold")
+        targeted = im.max_error > 0 or im.time_budget_s > 0
+        sub = col.column(align=True)
+        sub.active = not targeted                 # a target chooses the samples itself
+        sub.prop(im, "samples")
+        sub.prop(im, "adaptive_threshold")
         col.prop(im, "seed")
-        layout.prop(im, "denoise")
+        sub = layout.column()
+        sub.active = not targeted
+        sub.prop(im, "denoise")
+        col = layout.column(align=True, heading="Quality")
+        col.prop(im, "max_error")
+        col.prop(im, "time_budget_s")
+        row = layout.row(align=True)
+        row.operator("rtc.predict_quality", icon="TIME")
+        text = context.window_manager.rtc_quality_prediction
+        if text:
+            for line in textwrap.wrap(text, 40)[:4]:
+                layout.label(text=line)
 
         layout.operator("rtc.build_terrain", text="Build / Update Material", icon="MATERIAL")
 

@@ -121,6 +121,13 @@ class ImageSpec:
     denoise: bool = True
     adaptive_threshold: float = 0.0
     """Cycles adaptive-sampling noise threshold; 0 = adaptive sampling off."""
+    max_error: float = 0.0
+    """> 0: render the fewest samples whose RMSE against a converged render (8-bit sRGB,
+    0..1) is at most this, predicted by a probe of the scene (``quality_probe``); replaces
+    ``samples`` (denoiser and adaptive sampling off). 0 = use ``samples``."""
+    time_budget_s: float = 0.0
+    """> 0: render the most samples that fit in this many seconds (probe-predicted);
+    0 = use ``samples``. At most one of max_error and time_budget_s."""
 
 
 SKY_KINDS = ("colour", "physical")
@@ -389,6 +396,11 @@ def validate_scene(scene: Scene, source: str | None = None) -> Scene:
     check.integer("image.seed", im.seed, 0, 2**31 - 1)
     check.boolean("image.denoise", im.denoise)
     check.non_negative("image.adaptive_threshold", im.adaptive_threshold)
+    check.non_negative("image.max_error", im.max_error)
+    check.non_negative("image.time_budget_s", im.time_budget_s)
+    if im.max_error > 0 and im.time_budget_s > 0:
+        check.fail("image.time_budget_s", im.time_budget_s,
+                   "is set together with image.max_error: choose one")
     e = scene.effects
     check.choice("effects.sky.kind", e.sky.kind, SKY_KINDS)
     check.non_negative("effects.sky.strength", e.sky.strength)

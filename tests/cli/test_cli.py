@@ -99,6 +99,10 @@ def no_temp_files(folder: pathlib.Path):
     (["render", "x.toml", "--out", "o.png", "--res", "64by48"], "64by48"),
     (["render", "x.toml", "--out", "o.png", "--samples", "0"], "≥ 1"),
     (["render", "x.toml", "--out", "o.jpg"], "must end in .png"),
+    (["render", "x.toml", "--out", "o.png", "--max-error", "0"], "'0' must be > 0"),
+    (["render", "x.toml", "--out", "o.png", "--time-budget", "-3"], "'-3' must be > 0"),
+    (["render", "x.toml", "--out", "o.png", "--samples", "4", "--max-error", "0.01"],
+     "not allowed with argument --samples"),
     (["frobnicate"], "frobnicate"),
 ])
 def test_usage_errors_are_one_line(argv, needle, capsys, tmp_path, monkeypatch):
@@ -155,6 +159,27 @@ def test_argument_types_reject_naming_the_text(parse, text, needle):
 # ---------------------------------------------------------------------------
 # subprocess: the real command
 # ---------------------------------------------------------------------------
+
+@pytest.mark.render
+def test_render_to_a_target_error_and_a_time_budget(tmp_path):
+    """--max-error / --time-budget: a probe first, one line with the choice and the
+    prediction, one with the measured time; an impossible budget is one error line."""
+    scene = write_scene(tmp_path, width=48, height=30)
+    proc = run_rtc("render", scene, "--out", tmp_path / "e.png", "--max-error", "0.03",
+                   cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("rtc: quality:")]
+    assert len(lines) == 2, proc.stdout
+    m = re.search(r"probe [\d.]+ s .*; (\d+) samples, adaptive sampling off, denoiser off, full "
+                  r"octaves; predicted ([\d.]+) s, error ([\d.]+)$", lines[0])
+    assert m and float(m[3]) <= 0.03, lines[0]
+    assert re.fullmatch(r"rtc: quality: rendered in [\d.]+ s \(predicted [\d.]+ s\)", lines[1])
+    assert (tmp_path / "e.png").is_file() and no_temp_files(tmp_path) == []
+    proc = run_rtc("render", scene, "--out", tmp_path / "b.png", "--time-budget", "0.001",
+                   cwd=tmp_path)
+    assert_one_line_error(proc, "--time-budget 0.001", "one sample already takes")
+    assert not (tmp_path / "b.png").exists()
+
 
 @pytest.mark.render
 def test_render_tiny_scene(tmp_path):

@@ -172,6 +172,34 @@ def test_patch_mesh_is_the_heightmap_plus_a_phantom_ring(tmp_path, cell_y):
     np.testing.assert_allclose(cp[1:-1, -1], 2 * cp[1:-1, -2] - cp[1:-1, -3], atol=1e-4)
 
 
+def test_no_cracks_at_tile_borders_at_the_scale_of_a_16k_map(tmp_path):
+    """Coordinates of ±8 km and 4000 m of relief (a 16385² map at 1 m spans the same): the
+    tiles that share border control points write them bit for bit alike (no crack), and
+    every control point is the reference's float32 position exactly."""
+    from rtc_terrain.terrain_model.framing import frame_camera
+
+    base = hills(rows=257, cols=257, cell=64.0)
+    h = base.heights - base.heights.min()
+    hm = Heightmap((h * np.float32(4000.0 / h.max())).astype(np.float32), 64.0)
+    scene = scene_with()
+    scene.camera = frame_camera(hm, scene.camera, aspect=scene.image.width / scene.image.height)
+    out, doc, _ = export(tmp_path, scene, hm)
+    tiles = []
+    for r in doc.find("PatchMesh"):
+        _, nu, _, nv, _ = r.args
+        tiles.append(np.asarray(r.param("P"), dtype=np.float64).reshape(int(nv), int(nu), 3))
+    assert len(tiles) >= 16
+    grid = _control_points(doc)
+    xs, ys = np.unique(grid[0, :, 0]), np.unique(grid[:, 0, 1])
+    for t in tiles:                                        # every tile agrees with the others
+        j0 = int(np.searchsorted(xs, t[0, 0, 0]))
+        i0 = int(np.searchsorted(ys, t[0, 0, 1]))
+        np.testing.assert_array_equal(grid[i0:i0 + t.shape[0], j0:j0 + t.shape[1]], t)
+    pts, _ = ref.grid_points_normals(hm.heights, *hm.cell_xy_m)
+    assert np.abs(pts[..., :2]).max() == 8192.0 and pts[..., 2].max() == pytest.approx(4000.0)
+    assert np.array_equal(grid[1:-1, 1:-1].astype(_F32), pts[::-1])
+
+
 def _bspline_point(cp, i, j, s, t):
     """Uniform cubic B-spline surface in patch (i, j) (control rows i..i+3, cols j..j+3) at (s, t)."""
     def basis(x):

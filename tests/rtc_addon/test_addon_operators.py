@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import pathlib
 import random
+import re
 
 import numpy as np
 import pytest
@@ -776,3 +777,22 @@ def test_a_raw_without_metadata_gets_its_plausible_widths_in_the_dialogs_words(p
     assert "87 × 61 or 61 × 87 fit" in msg and "set Width to 87 or 61 in the import options" in msg
     assert "width=" not in msg
     assert bpy.ops.rtc.import_heightmap(filepath=str(path), width=87) == {"FINISHED"}
+
+
+@pytest.mark.render
+def test_quality_target_from_the_panel(props, tmp_path):
+    """Render › Target Error: Predict shows the choice; Render uses it; an impossible Time
+    Budget is one error in the panel's words."""
+    small_generator(props, 17)
+    props.image.width, props.image.height = 32, 20
+    assert not bpy.ops.rtc.predict_quality.poll()             # no target yet
+    props.image.max_error = 0.05
+    assert bpy.ops.rtc.predict_quality() == {"FINISHED"}
+    text = bpy.context.window_manager.rtc_quality_prediction
+    assert re.fullmatch(r"\d+ samples: predicted [\d.]+ s, error 0\.0[0-4]\d\d", text), text
+    assert not bpy.context.scene.cycles.use_denoising
+    props.render_filepath = str(tmp_path / "q.png")
+    assert bpy.ops.rtc.render_image() == {"FINISHED"} and (tmp_path / "q.png").is_file()
+    props.image.max_error, props.image.time_budget_s = 0.0, 0.001
+    with pytest.raises(RuntimeError, match="Time Budget 0.001: one sample already takes"):
+        bpy.ops.rtc.render_image()

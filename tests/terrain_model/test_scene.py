@@ -50,6 +50,12 @@ def test_validation_names_field_path_and_value(kwargs, message):
     (lambda s: setattr(s.image, "samples", 0), "image.samples: 0 is outside"),
     (lambda s: setattr(s.root.conditions, "use_min_slope", True), "layers[0].conditions"),
     (lambda s: setattr(s.terrain, "generator", None), "terrain: None needs either a path or a generator"),
+    (lambda s: setattr(s.image, "max_error", -0.01), "image.max_error: -0.01"),
+    (lambda s: (setattr(s.image, "max_error", 0.01), setattr(s.image, "time_budget_s", 5.0)),
+     "image.time_budget_s: 5.0 is set together with image.max_error: choose one"),
+    (lambda s: setattr(s.terrain, "cell_size_y_m", 30.0),
+     "terrain.cell_size_y_m: 30.0 needs terrain.cell_size_m too"),
+    (lambda s: setattr(s.terrain, "byte_order", "middle"), "terrain.byte_order"),
 ])
 def test_more_validation_messages(mutate, message):
     s = scene_with()
