@@ -96,7 +96,15 @@ def _farm_arguments(p) -> None:
                        help=f"local cluster size (default {default_workers()} here)")
     p.add_argument("--set", action="append", type=_assignment(False), default=[],
                    metavar="KEY=VALUE", help="override a field in every task")
-    p.add_argument("--samples", type=positive_int, metavar="N", help="override image.samples")
+    quality = p.add_mutually_exclusive_group()
+    quality.add_argument("--samples", type=positive_int, metavar="N",
+                         help="override image.samples")
+    quality.add_argument("--max-error", type=positive_float, metavar="E",
+                         help="every task renders the fewest samples whose error against a "
+                              "converged render is at most E (its own probe; image.max_error)")
+    quality.add_argument("--time-budget", type=positive_float, metavar="SECONDS",
+                         help="every task renders the most samples that fit in SECONDS "
+                              "(its own probe; image.time_budget_s)")
     p.add_argument("--res", type=resolution, metavar="WxH",
                    help="override image.width/height (for --tiles: the whole still)")
     p.add_argument("--format", choices=tuple(FORMATS),
@@ -129,6 +137,10 @@ def _plan(args):
     overrides = list(args.set)
     if args.samples is not None:
         overrides.append(("image.samples", args.samples))
+    if args.max_error is not None:
+        overrides.append(("image.max_error", args.max_error))
+    if args.time_budget is not None:
+        overrides.append(("image.time_budget_s", args.time_budget))
     if args.res is not None:
         overrides += [("image.width", args.res[0]), ("image.height", args.res[1])]
     if args.camera_path and args.frames is None:

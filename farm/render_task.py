@@ -208,6 +208,10 @@ def render_payload(payload: dict, *, watch: ParentWatch | None = None) -> dict:
     if threads > 0:
         r.threads_mode = "FIXED"
         r.threads = threads
+    from ..node_groups.probe import choose_samples
+
+    # a target error or time budget: this task's own probe (of its tile, with its threads)
+    choice = choose_samples(bpy_scene, scene.image.max_error, scene.image.time_budget_s)
     progress = RenderProgress(out=io.StringIO(), tick_s=3600.0)
     size = _expected_size(payload, scene)
 
@@ -222,7 +226,10 @@ def render_payload(payload: dict, *, watch: ParentWatch | None = None) -> dict:
     t_end = time.monotonic()
     info = {"name": name, "format": fmt, "border": list(border) if border else None,
             "width": size[0], "height": size[1], "build_s": round(t_render - t_build, 3),
-            "render_s": round(t_end - t_render, 3), "total_s": round(t_end - t0, 3)}
+            "render_s": round(t_end - t_render, 3), "total_s": round(t_end - t0, 3),
+            "samples": int(bpy_scene.cycles.samples)}
+    if choice is not None:
+        info.update(predicted_s=round(choice.seconds, 3), predicted_error=round(choice.error, 5))
     _tasks.write_done(out, key, **info)
     _tasks.append_log(log, task=name, status="rendered", seconds=round(t_end - t0, 3))
     return {"status": "rendered", "seconds": t_end - t0, **info}

@@ -33,6 +33,7 @@ import typing
 
 import numpy as np
 
+from ..terrain_model.erosion import ErosionParams
 from ..terrain_model.generators import GENERATOR_PARAMS, KINDS
 from ..terrain_model.layers import Layer, flatten, iter_preorder, unflatten
 from ..terrain_model.scene import GeneratorSpec, Scene, TerrainSpec
@@ -41,7 +42,7 @@ from .properties import COLOUR_PROPS, EXACT_KEY, params_attr, updates_suspended
 UI_ATTR = "_rtc_ui"
 
 _TERRAIN_SPECIAL = ("path", "format", "generator", "cell_size_m", "cell_size_y_m",
-                    "elevation_range_m", "raw_width", "byte_order")
+                    "elevation_range_m", "raw_width", "byte_order", "erosion")
 
 # --------------------------------------------------------------------------
 # Floats: single precision in Blender, doubles in the model
@@ -347,6 +348,8 @@ def _store_terrain(tp, spec: TerrainSpec, keep_generator: bool = False) -> None:
     exact["elevation_range_m"] = rng
     tp.raw_width = int(spec.raw_width) if spec.raw_width is not None else 0
     tp.byte_order = spec.byte_order or "AUTO"
+    tp.use_erosion = spec.erosion is not None
+    _store(tp.erosion, spec.erosion if spec.erosion is not None else ErosionParams())
     _store(tp, spec, skip=_TERRAIN_SPECIAL, exact=exact)
 
 
@@ -384,6 +387,7 @@ def _load_terrain(tp) -> TerrainSpec:
                            if tp.use_elevation_range else None),
         raw_width=int(tp.raw_width) if tp.raw_width > 0 else None,
         byte_order=None if tp.byte_order == "AUTO" else tp.byte_order,
+        erosion=ErosionParams(**_load(tp.erosion, ErosionParams)) if tp.use_erosion else None,
         **kwargs)
 
 

@@ -477,7 +477,8 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
             byte_order=None if self.byte_order == "AUTO" else self.byte_order,
             flip_ns=bool(self.flip_ns), nodata=self.nodata,
             subdivision_viewport=int(t.subdivision_viewport),
-            subdivision_render=int(t.subdivision_render), decimate=int(self.decimate))
+            subdivision_render=int(t.subdivision_render), decimate=int(self.decimate),
+            erosion=convert.props_to_scene(props).terrain.erosion)    # the panel's, kept
 
     def execute(self, context):
         from ..terrain_model.terrain import load_terrain

@@ -276,6 +276,50 @@ RTC_GeneratorSettings = type("RTC_GeneratorSettings", (PropertyGroup,), {
 })
 
 
+class RTC_ErosionSettings(PropertyGroup):
+    """``terrain.erosion`` (``terrain_model.erosion.ErosionParams``)."""
+
+    iterations: IntProperty(name="Hydraulic Steps", description="Steps of the water model "
+                            "(rain, flow, erosion, deposition)", default=200, min=0,
+                            max=100000, soft_max=2000)
+    rain: FloatProperty(name="Rain", description="Metres of water a step", default=0.01,
+                        min=0.0, max=1000.0, soft_max=0.1, precision=4)
+    evaporation: FloatProperty(name="Evaporation", description="Fraction of the water a step",
+                               default=0.02, min=0.0, max=1.0, precision=3)
+    capacity: FloatProperty(name="Capacity", description="Sediment a metre-per-second flow "
+                            "carries, metres", default=0.01, min=0.0, max=1000.0,
+                            soft_max=1.0, precision=4)
+    erosion_rate: FloatProperty(name="Erosion Rate", description="Fraction of the missing "
+                                "load picked up a step", default=0.1, min=0.0, max=1.0,
+                                precision=3)
+    deposition_rate: FloatProperty(name="Deposition", description="Fraction of the excess "
+                                   "load laid down a step", default=0.1, min=0.0, max=1.0,
+                                   precision=3)
+    min_slope: FloatProperty(name="Min Slope", description="Least sine of the slope in the "
+                             "capacity (flat ground still carries)", default=0.01, min=0.0,
+                             max=1.0, precision=3)
+    gravity: FloatProperty(name="Gravity", description="m/s²", default=9.81, min=1e-6,
+                           max=1000.0, precision=2)
+    time_step: FloatProperty(name="Time Step", description="Seconds a step (capped for "
+                             "stability)", default=0.1, min=1e-6, soft_max=10.0, precision=3)
+    thermal_iterations: IntProperty(name="Thermal Steps", description="Steps of slope "
+                                    "collapse above the talus angle", default=10, min=0,
+                                    max=100000, soft_max=500)
+    talus_deg: FloatProperty(name="Talus Angle", description="Steepest stable slope, degrees",
+                             default=40.0, min=0.0, max=90.0, precision=1)
+    thermal_rate: FloatProperty(name="Thermal Rate", description="Fraction of the excess "
+                                "moved a step", default=0.5, min=0.0, max=1.0, precision=3)
+    seed: IntProperty(name="Seed", description="For the rain's jitter", default=0, min=0,
+                      max=2**31 - 1)
+    edges: EnumProperty(name="Edges", items=[("closed", "Closed", "Nothing leaves the map "
+                                              "(the volume is kept)"),
+                                             ("open", "Open", "Water and sediment may leave "
+                                              "over the edges")], default="closed")
+    rain_jitter: FloatProperty(name="Rain Jitter", description="Rain varies by ± this "
+                               "fraction per cell (seeded)", default=0.0, min=0.0, max=1.0,
+                               precision=3)
+
+
 class RTC_TerrainSettings(PropertyGroup):
     """Where the heights come from and how they become a mesh (model: TerrainSpec)."""
 
@@ -329,6 +373,9 @@ class RTC_TerrainSettings(PropertyGroup):
     subdivision_render: IntProperty(name="Render Subdivision", default=2, min=0, max=6)
     decimate: IntProperty(name="Decimate", description="Keep every n-th sample (1 = all)",
                           default=1, min=1, max=1024, soft_max=16)
+    use_erosion: BoolProperty(name="Erosion", description="Erode the terrain (hydraulic, then "
+                              "thermal) after loading it", default=False)
+    erosion: PointerProperty(type=RTC_ErosionSettings)
     mesh: EnumProperty(
         name="Mesh",
         items=[("auto", "Auto", "The full mesh when it fits in memory, else Adaptive"),
@@ -535,6 +582,7 @@ classes = (
     RTC_LayerItem,
     *GENERATOR_PARAM_CLASSES,
     RTC_GeneratorSettings,
+    RTC_ErosionSettings,
     RTC_TerrainSettings,
     RTC_CameraSettings,
     RTC_SunSettings,

@@ -220,6 +220,33 @@ class RTC_PT_terrain_mesh(_TerrainSubPanel, bpy.types.Panel):
         col.prop(t, "mesh")
 
 
+class RTC_PT_terrain_erosion(_TerrainSubPanel, bpy.types.Panel):
+    bl_label = "Erosion"
+    bl_idname = "RTC_PT_terrain_erosion"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw_header(self, context):
+        self.layout.prop(_props(context).terrain, "use_erosion", text="")
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        t = _props(context).terrain
+        e = t.erosion
+        layout.active = t.use_erosion
+        col = layout.column(align=True)
+        for name in ("iterations", "rain", "evaporation", "capacity", "erosion_rate",
+                     "deposition_rate"):
+            col.prop(e, name)
+        col = layout.column(align=True)
+        for name in ("thermal_iterations", "talus_deg", "thermal_rate"):
+            col.prop(e, name)
+        col = layout.column(align=True)
+        for name in ("edges", "seed", "rain_jitter", "min_slope", "time_step", "gravity"):
+            col.prop(e, name)
+        layout.operator("rtc.generate_terrain" if not t.path else "rtc.build_terrain",
+                        text="Apply", icon="FILE_REFRESH")
+
+
 class RTC_PT_layers(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Layers"
     bl_idname = "RTC_PT_layers"
@@ -493,6 +520,7 @@ classes = (
     RTC_PT_terrain_file,
     RTC_PT_terrain_generator,
     RTC_PT_terrain_mesh,
+    RTC_PT_terrain_erosion,
     RTC_PT_layers,
     RTC_PT_layer,
     RTC_PT_layer_colours,

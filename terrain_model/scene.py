@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .errors import SceneValidationError
+from .erosion import ErosionParams
+from .errors import FieldError, SceneValidationError
 from .layers import HEIGHT_UNITS, LEVEL_UNITS, Layer, NoiseParams, iter_preorder
 
 SCHEMA_VERSION = 1
@@ -68,6 +69,9 @@ class TerrainSpec:
     subdivision_render: int = 2
     decimate: int = 1
     """Keep every n-th sample (1 = all)."""
+    erosion: ErosionParams | None = None
+    """``[terrain.erosion]``: hydraulic and thermal erosion after loading and decimating
+    (``terrain_model.erosion``); None = none."""
     mesh: str = "auto"
     """:data:`MESH_MODES`: "full" = one vertex per sample, Catmull–Clark subdivided;
     "adaptive" = a coarse mesh displaced by a height texture, diced by Cycles at about a
@@ -353,6 +357,12 @@ def validate_scene(scene: Scene, source: str | None = None) -> Scene:
             check.fail("terrain.elevation_range_m", r, "has hi below lo")
     if t.raw_width is not None:
         check.integer("terrain.raw_width", t.raw_width, 2, 1 << 20)
+    if t.erosion is not None:
+        try:
+            t.erosion.validate()
+        except FieldError as err:
+            name = err.field.rsplit(".", 1)[-1]
+            check.fail(err.field, getattr(t.erosion, name, None), err.reason)
     if t.byte_order is not None:
         check.choice("terrain.byte_order", t.byte_order, ("little", "big"))
     check.boolean("terrain.flip_ns", t.flip_ns)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import pathlib
 
@@ -93,7 +94,30 @@ def load_terrain(scene: Scene) -> Heightmap:
         if t.height_scale != 1.0:
             hm.heights *= np.float32(t.height_scale)
     hm, _ = decimate(hm, t.decimate)
+    if t.erosion is not None:
+        hm = eroded(hm, t.erosion)
     return hm
+
+
+#: The last eroded maps (a rebuild in the sidebar or the same scene again erodes once).
+_ERODED: dict = {}
+_ERODED_KEEP = 2
+
+
+def eroded(heightmap: Heightmap, params) -> Heightmap:
+    """``heightmap`` after ``erosion.erode(heightmap, params)`` (the eroded map with its
+    notes), kept for the same heights, spacing and parameters."""
+    from .erosion import erode
+
+    key = (hashlib.sha256(heightmap.heights.tobytes()).hexdigest(), heightmap.heights.shape,
+           heightmap.cell_xy_m, params)
+    hit = _ERODED.get(key)
+    if hit is None:
+        hit = erode(heightmap, params).heightmap
+        if len(_ERODED) >= _ERODED_KEEP:
+            _ERODED.pop(next(iter(_ERODED)))
+        _ERODED[key] = hit
+    return dataclasses.replace(hit, heights=hit.heights.copy(), notes=list(hit.notes))
 
 
 def max_coordinate_m(heightmap: Heightmap) -> float:

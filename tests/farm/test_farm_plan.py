@@ -602,3 +602,33 @@ def test_orphaned_render_removes_its_own_temporaries_and_no_one_elses(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([other.name, "job.log"])
     entry = json.loads(log.read_text().splitlines()[-1])
     assert (entry["task"], entry["status"]) == ("frame_0001", "abandoned")
+
+
+@pytest.mark.render
+def test_a_farm_task_renders_to_a_target_error(tmp_path):
+    """``rtc farm --max-error E`` puts image.max_error into every task; the task probes its
+    own render and reports the samples and the prediction."""
+    from rtc_terrain.cli.args import Parser, UsageError
+    from rtc_terrain.farm.cli import _farm_arguments, _plan
+
+    scene = write_scene(tmp_path)
+    p = Parser(prog="rtc farm")
+    _farm_arguments(p)
+    args = p.parse_args([str(scene), "--sweep", "sun.elevation_deg=30,40", "--out",
+                         str(tmp_path / "out"), "--max-error", "0.03"])
+    job = _plan(args)
+    assert all(("image.max_error", 0.03) in [tuple(o) for o in t.overrides] for t in job.tasks)
+    with pytest.raises(UsageError, match="--max-error: not allowed with argument --samples"):
+        p.parse_args([str(scene), "--sweep", "sun.elevation_deg=30", "--out", "o",
+                      "--samples", "4", "--max-error", "0.03"])
+    t = job.tasks[0]
+    pathlib.Path(t.out).parent.mkdir(parents=True)
+    payload = {"scene": str(scene), "overrides": [list(o) for o in t.overrides], "out": t.out,
+               "format": "png8", "border": None, "key": t.key}
+    proc = subprocess.run(tasks.command(payload, sys.executable, str(ROOT / "rtc.py")),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["status"] == "rendered" and result["samples"] >= 1
+    assert 0 < result["predicted_error"] <= 0.03
+    assert pathlib.Path(t.out).is_file()

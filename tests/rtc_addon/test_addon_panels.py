@@ -116,7 +116,7 @@ def draw_all(context):
 
 
 TERRAIN_PANELS = ("RTC_PT_terrain", "RTC_PT_terrain_file", "RTC_PT_terrain_generator",
-                  "RTC_PT_terrain_mesh")
+                  "RTC_PT_terrain_mesh", "RTC_PT_terrain_erosion")
 
 
 def terrain_log(logs):

@@ -280,19 +280,33 @@ def test_new_scene_operator(props):
     assert_same_scene(model_of(props), Scene())
 
 
+def test_erosion_round_trips_exactly_and_switches_off(props):
+    from rtc_terrain.terrain_model.erosion import ErosionParams
+
+    params = ErosionParams(iterations=321, rain=0.0123456789, talus_deg=33.3, edges="open",
+                           seed=7, rain_jitter=0.25)
+    scene = Scene(terrain=TerrainSpec(erosion=params))
+    convert.scene_to_props(scene, props)
+    assert props.terrain.use_erosion and props.terrain.erosion.edges == "open"
+    assert model_of(props).terrain.erosion == params                  # doubles exactly
+    props.terrain.use_erosion = False
+    assert model_of(props).terrain.erosion is None
+
+
 def test_every_model_field_has_a_property():
     """A model field added later without a property fails here, not silently on save."""
     checks = [(properties.RTC_CameraSettings, "CameraSpec"), (properties.RTC_SunSettings, "SunSpec"),
+              (properties.RTC_ErosionSettings, "ErosionParams"),
               (properties.RTC_AmbientSettings, "AmbientSpec"),
               (properties.RTC_ImageSettings, "ImageSpec"),
               (properties.RTC_TerrainSettings, "TerrainSpec"),
               (properties.RTC_ConditionSettings, "Conditions"),
               (properties.RTC_BumpSettings, "BumpParams"),
               (properties.RTC_NoiseSettings, "NoiseParams")]
-    from rtc_terrain.terrain_model import layers, scene as scene_mod
+    from rtc_terrain.terrain_model import erosion, layers, scene as scene_mod
 
     for cls, name in checks:
-        dc = getattr(scene_mod, name, None) or getattr(layers, name)
+        dc = getattr(scene_mod, name, None) or getattr(layers, name, None) or getattr(erosion, name)
         have = set(cls.bl_rna.properties.keys())
         for f in dataclasses.fields(dc):
             if f.name == "generator":

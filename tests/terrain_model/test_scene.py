@@ -56,6 +56,9 @@ def test_validation_names_field_path_and_value(kwargs, message):
     (lambda s: setattr(s.terrain, "cell_size_y_m", 30.0),
      "terrain.cell_size_y_m: 30.0 needs terrain.cell_size_m too"),
     (lambda s: setattr(s.terrain, "byte_order", "middle"), "terrain.byte_order"),
+    (lambda s: setattr(s.terrain, "erosion", __import__(
+        "rtc_terrain.terrain_model.erosion", fromlist=["x"]).ErosionParams(rain=-1.0)),
+     "terrain.erosion.rain: -1"),
 ])
 def test_more_validation_messages(mutate, message):
     s = scene_with()

@@ -1,5 +1,7 @@
 """Terrain helpers: decimation and its error, height lookup, sun direction."""
 
+import pathlib
+
 import numpy as np
 import pytest
 
@@ -8,6 +10,8 @@ from rtc_terrain.terrain_model.errors import FieldError
 from rtc_terrain.terrain_model.heightmap import Decimation, Heightmap
 from rtc_terrain.terrain_model.layers import Layer
 from rtc_terrain.terrain_model.scene import GeneratorSpec, Scene, TerrainSpec
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 def test_decimate_keeps_a_uniform_grid_and_reports_rms():
@@ -71,3 +75,27 @@ def test_sun_direction_compass():
     np.testing.assert_allclose(terrain.sun_direction(0, 0), [0, 1, 0], atol=1e-12)
     np.testing.assert_allclose(terrain.sun_direction(90, 0), [1, 0, 0], atol=1e-12)
     np.testing.assert_allclose(terrain.sun_direction(0, 90), [0, 0, 1], atol=1e-12)
+
+
+def test_a_scene_with_erosion_loads_eroded_and_keeps_its_volume(tmp_path):
+    """[terrain.erosion] in a scene file: load_terrain erodes after decimating (closed edges:
+    the volume stays), once per map and parameters (a second load is the cached result)."""
+    from rtc_terrain.terrain_model import scene_io, terrain
+    from rtc_terrain.terrain_model.erosion import volume_m3
+
+    text = (ROOT / "scenes" / "mountains.toml").read_text()
+    text = text.replace("[terrain.generator]", "[terrain.erosion]\niterations = 60\n"
+                        "thermal_iterations = 5\n\n[terrain.generator]", 1)
+    (tmp_path / "eroded.toml").write_text(text)
+    scene = scene_io.load_scene(tmp_path / "eroded.toml")
+    assert scene.terrain.erosion.iterations == 60
+    plain = scene_io.load_scene(ROOT / "scenes" / "mountains.toml")
+    before, after = terrain.load_terrain(plain), terrain.load_terrain(scene)
+    assert after.heights.shape == before.heights.shape
+    assert float(np.abs(after.heights - before.heights).max()) > 0.01
+    ref = float(before.heights.min())
+    v0, v1 = (volume_m3(h.heights, h.cell_xy_m, ref) for h in (before, after))
+    assert abs(v1 - v0) <= 1e-4 * v0
+    assert any(n.startswith("eroded: 60 hydraulic") for n in after.notes)
+    again = terrain.load_terrain(scene)
+    assert np.array_equal(again.heights, after.heights) and again.heights is not after.heights
