@@ -161,8 +161,35 @@ def step_coverage_shot(win, area):
     return 0.5
 
 
+def _scroll(win, area, steps):
+    ui = region(area, "UI")
+    with bpy.context.temp_override(window=win, area=area, region=ui):
+        for _ in range(steps):
+            bpy.ops.view2d.scroll_down(deltay=40)
+    area.tag_redraw()
+
+
+def step_scroll_to_conditions(win, area):
+    """The selected child layer's Conditions at the default sidebar width (labels not cut)."""
+    _scroll(win, area, 22)
+    return 1.0
+
+
+def step_conditions_shot(win, area):
+    shot("sidebar-conditions.png")
+    _scroll(win, area, 30)                        # ... and the Render section at the end
+    return 1.0
+
+
+def step_render_panel_shot(win, area):
+    shot("sidebar-render.png")
+    return 0.2
+
+
 STEPS = [step_new_scene, step_tab, step_sidebar_shot, step_import, step_import_shot,
-         step_camera_shot, step_render, step_wait_render, step_render_shot, step_coverage, step_coverage_shot]
+         step_camera_shot, step_render, step_wait_render, step_render_shot, step_coverage,
+         step_coverage_shot, step_scroll_to_conditions, step_conditions_shot,
+         step_render_panel_shot]
 
 
 def tick():

@@ -387,5 +387,5 @@ def test_real_blender_newcomer_first_minutes(extension_zip, tmp_path):
                for ln in lines)
     assert (tmp_path / "home" / "RTC Terrain" / "rtc_render.png").stat().st_size > 0
     for name in ("sidebar-new-scene", "imported-viewport", "render-in-progress",
-                 "coverage-preview"):
+                 "coverage-preview", "sidebar-conditions", "sidebar-render"):
         assert (tmp_path / "out" / f"{name}.png").stat().st_size > 0
