@@ -67,17 +67,20 @@ def _choose_quality(args, scene_spec, bpy_scene):
     from ..terrain_model.quality_probe import QualityError
 
     im = scene_spec.image
-    if args.max_error is not None or args.time_budget is not None:
-        target = (args.max_error or 0.0, args.time_budget or 0.0, "--max-error", "--time-budget")
+    from_cli = args.max_error is not None or args.time_budget is not None
+    if from_cli:
+        error, budget = args.max_error or 0.0, args.time_budget or 0.0
+        options = ("--max-error", "--time-budget")
     elif args.samples is None:
-        target = (im.max_error, im.time_budget_s, "image.max_error", "image.time_budget_s")
+        error, budget = im.max_error, im.time_budget_s
+        options = ("image.max_error", "image.time_budget_s")
     else:
         return None
     try:
-        choice = choose_samples(bpy_scene, target[0], target[1], error_option=target[2],
-                                budget_option=target[3])
+        choice = choose_samples(bpy_scene, error, budget, error_option=options[0],
+                                budget_option=options[1])
     except QualityError as err:
-        if target[2] == "--max-error":          # the command line's own options
+        if from_cli:                            # the command line's own options
             raise UsageError(str(err)) from None
         raise                                   # the scene file's: one error line too
     if choice is not None:

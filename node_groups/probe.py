@@ -11,30 +11,20 @@ from __future__ import annotations
 import pathlib
 import tempfile
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-import bpy
-
-from dataclasses import dataclass
-
 from ..terrain_model.quality_probe import (PROBE_SAMPLES, Calibration, calibrate, rmse,
                                            samples_for_budget, samples_for_error)
-from .render_file import render_to_file
+from .render_file import read_pixels, render_to_file
 
 __all__ = ["probe", "unbiased_settings", "read_png", "QualityChoice", "choose_samples"]
 
 
 def read_png(path) -> np.ndarray:
     """An 8-bit PNG's RGB as float32 (h, w, 3) in 0..1 (the stored sRGB values)."""
-    img = bpy.data.images.load(str(path), check_existing=False)
-    try:
-        w, h = img.size
-        px = np.empty(w * h * 4, np.float32)
-        img.pixels.foreach_get(px)
-    finally:
-        bpy.data.images.remove(img)
-    return px.reshape(h, w, 4)[..., :3]
+    return read_pixels(path)[..., :3]
 
 
 def unbiased_settings(scene, samples: int) -> None:

@@ -12,13 +12,15 @@ from __future__ import annotations
 import contextlib
 import pathlib
 
+import numpy as np
+
 import bpy
 
 from ..terrain_model.atomic import OVERWRITE_FIX, PendingOutput, atomic_output
 from ..terrain_model.errors import OutputError
 
 __all__ = ["IMAGE_FORMATS", "image_format_for", "fresh_scene", "render_to_file", "save_blend",
-           "RenderTarget", "render_failure"]
+           "RenderTarget", "render_failure", "read_pixels"]
 
 #: Blender's image format for each output extension the sidebar accepts.
 IMAGE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF", ".tiff": "TIFF",
@@ -93,6 +95,20 @@ class RenderTarget:
             r.image_settings.file_format = self._saved[2]
         except TypeError:
             pass
+
+
+def read_pixels(path) -> np.ndarray:
+    """An image file's pixels as Blender loads them: float32 (h, w, 4), bottom row first
+    (byte images: the stored values / 255; float images: linear). Through Blender's own
+    loader, which every Blender has (OpenImageIO's Python module is not everywhere)."""
+    image = bpy.data.images.load(str(path), check_existing=False)
+    try:
+        w, h = image.size
+        px = np.empty(w * h * 4, np.float32)
+        image.pixels.foreach_get(px)
+    finally:
+        bpy.data.images.remove(image)
+    return px.reshape(h, w, 4)
 
 
 def render_failure(path, exc: RuntimeError, error=OutputError):

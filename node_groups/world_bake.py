@@ -23,6 +23,7 @@ import numpy as np
 import bpy
 
 from ..terrain_model.terrain import sun_direction
+from .render_file import read_pixels
 from .scene_setup import setup_world
 
 __all__ = ["bake_world_latlong", "SKY_BAKE_WIDTH"]
@@ -72,16 +73,7 @@ def bake_world_latlong(scene_spec, effects=None, *, width: int = SKY_BAKE_WIDTH,
         r.filepath = tmp
         r.use_file_extension = False
         bpy.ops.render.render(write_still=True, scene=bake.name)
-        # read back with Blender's own loader (not every Blender has OpenImageIO's Python
-        # module); Image.pixels are linear float RGBA, bottom row first
-        image = bpy.data.images.load(tmp, check_existing=False)
-        try:
-            w_px, h_px = image.size
-            pixels = np.empty(w_px * h_px * 4, dtype=np.float32)
-            image.pixels.foreach_get(pixels)
-        finally:
-            bpy.data.images.remove(image)
-        rgb = pixels.reshape(h_px, w_px, 4)[::-1, :, :3]
+        rgb = read_pixels(tmp)[::-1, :, :3]          # linear float RGBA, bottom row first
         return np.ascontiguousarray(np.nan_to_num(rgb, nan=0.0, posinf=0.0, neginf=0.0).clip(0.0, None))
     finally:
         bpy.data.scenes.remove(bake)

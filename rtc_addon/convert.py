@@ -359,6 +359,13 @@ def camera_to_props(camera, cam_props) -> None:
         _store(cam_props, camera)
 
 
+def erosion_spec(terrain_props) -> ErosionParams | None:
+    """The ErosionParams an RTC_TerrainSettings holds, or None when Erosion is off."""
+    if not terrain_props.use_erosion:
+        return None
+    return ErosionParams(**_load(terrain_props.erosion, ErosionParams))
+
+
 def generator_spec(gen_props) -> GeneratorSpec:
     """The GeneratorSpec an RTC_GeneratorSettings holds (whether or not it is in use)."""
     g = _load(gen_props, GeneratorSpec, skip=("params",))
@@ -387,7 +394,7 @@ def _load_terrain(tp) -> TerrainSpec:
                            if tp.use_elevation_range else None),
         raw_width=int(tp.raw_width) if tp.raw_width > 0 else None,
         byte_order=None if tp.byte_order == "AUTO" else tp.byte_order,
-        erosion=ErosionParams(**_load(tp.erosion, ErosionParams)) if tp.use_erosion else None,
+        erosion=erosion_spec(tp),
         **kwargs)
 
 

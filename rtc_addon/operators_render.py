@@ -164,15 +164,18 @@ class RTC_OT_render_image(bpy.types.Operator):
         props = context.scene.rtc
         path, remark = output_path(self.filepath or props.render_filepath)
         try:
-            result = build(context)
-            _report_warnings(self, result)
-            apply_quality_target(self, context)
+            self._build(context)
             render_to_file(context, path, props.render_overwrite)
         except (RTCError, OSError) as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         self.report({"INFO"}, f"Rendered {path}{remark}")
         return {"FINISHED"}
+
+    def _build(self, context) -> None:
+        """Build the scene, report its warnings, apply a quality target (both paths)."""
+        _report_warnings(self, build(context))
+        apply_quality_target(self, context)
 
     # In the interface: Blender's own render job (the render window's progress, Esc cancels),
     # into the same atomic target; the image moves into place when the job has written it.
@@ -185,9 +188,7 @@ class RTC_OT_render_image(bpy.types.Operator):
         props = context.scene.rtc
         path, self._remark = output_path(self.filepath or props.render_filepath)
         try:
-            result = build(context)
-            _report_warnings(self, result)
-            apply_quality_target(self, context)
+            self._build(context)
             _make_folder(path)
             self._target = RenderTarget(context.scene, path, overwrite=props.render_overwrite,
                                         file_format=image_format_for(path),
@@ -207,7 +208,7 @@ class RTC_OT_render_image(bpy.types.Operator):
             self._target.cancel()
             self.report({"ERROR"}, str(render_failure(path, exc)))
             return {"CANCELLED"}
-        self._ticks = 0
+        self._ticks = self._idle = 0
         self._timer = context.window_manager.event_timer_add(0.2, window=context.window)
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
@@ -232,17 +233,17 @@ class RTC_OT_render_image(bpy.types.Operator):
             return {"PASS_THROUGH"}
         self._ticks += 1
         running = bpy.app.is_job_running("RENDER")
-        if "cancel" in self._events or (not running and not self._events
-                                        and not self._target.written()):
-            if running and self._ticks < 50:
-                return {"PASS_THROUGH"}
+        cancelled = "cancel" in self._events
+        if cancelled and running and self._ticks < 50:
+            return {"PASS_THROUGH"}                 # Esc: the job is winding down
+        if cancelled or not (running or self._events or self._target.written()):
             self._stop(context)
             self._target.cancel()
             self.report({"WARNING"}, "Render cancelled: nothing was written")
             return {"CANCELLED"}
         if running:
             return {"PASS_THROUGH"}                 # still rendering
-        self._idle = getattr(self, "_idle", 0) + 1
+        self._idle += 1
         if not self._target.written() and self._idle < 25:
             return {"PASS_THROUGH"}                 # writing the image (finish() says if not)
         self._stop(context)

@@ -12,6 +12,7 @@ removed again.
 
 from __future__ import annotations
 
+import functools
 import os
 import pathlib
 import random
@@ -348,6 +349,21 @@ def import_message(err: RTCError) -> str:
     return f"{err.path}: {err.reason} ({fix} in the import options)"
 
 
+def _metadata_line(path: str) -> str:
+    """:func:`file_metadata` for the dialog, which redraws on every mouse move: read once
+    per file and modification time."""
+    try:
+        stamp = os.stat(path).st_mtime_ns if path else None
+    except OSError:
+        return ""
+    return _metadata_cached(path, stamp) if stamp is not None else ""
+
+
+@functools.lru_cache(maxsize=16)
+def _metadata_cached(path: str, _stamp: int) -> str:
+    return file_metadata(path)
+
+
 def _chosen_path(op) -> str:
     """The file the import operator (or its file browser) has chosen, or ""."""
     files, folder = getattr(op, "files", None), getattr(op, "directory", "")
@@ -421,8 +437,7 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
-        path = _chosen_path(self)
-        meta = file_metadata(path) if path else ""
+        meta = _metadata_line(_chosen_path(self))
         if meta:                         # what the file's own metadata sets (options left unset)
             box = layout.box()
             box.label(text="From the file", icon="INFO")
@@ -478,7 +493,7 @@ class RTC_OT_import_heightmap(bpy.types.Operator, ImportHelper):
             flip_ns=bool(self.flip_ns), nodata=self.nodata,
             subdivision_viewport=int(t.subdivision_viewport),
             subdivision_render=int(t.subdivision_render), decimate=int(self.decimate),
-            erosion=convert.props_to_scene(props).terrain.erosion)    # the panel's, kept
+            erosion=convert.erosion_spec(t))                         # the panel's, kept
 
     def execute(self, context):
         from ..terrain_model.terrain import load_terrain

@@ -49,6 +49,17 @@ def max_subdivisions(rows: int, cols: int) -> int:
     return max(1, math.ceil(math.log2(coarse_step(rows, cols))) + 1)
 
 
+def camera_rotation(heading_deg: float, pitch_deg: float) -> np.ndarray:
+    """Camera → terrain rotation (3, 3) as ``scene_setup`` builds it: Blender Euler XYZ
+    (90° + pitch about x, 0, −heading about z), Rz · Rx; columns = the camera's right, up
+    and backward axes."""
+    a = math.radians(90.0 + pitch_deg)
+    g = math.radians(-heading_deg)
+    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    rz = np.array([[math.cos(g), -math.sin(g), 0], [math.sin(g), math.cos(g), 0], [0, 0, 1]])
+    return rz @ rx
+
+
 def camera_frame(scene, heightmap: Heightmap):
     """(eye (3,), rotation camera→terrain (3, 3), tan(horizontal FOV / 2)) as ``scene_setup``
     places the camera (terrain object at the origin, z above the lowest sample; rotation =
@@ -56,11 +67,8 @@ def camera_frame(scene, heightmap: Heightmap):
     ``scene_setup.camera_matrix_local`` builds it)."""
     cam = scene.camera
     z = terrain_height_at(heightmap, cam.x_m, cam.y_m) + float(cam.height_above_terrain_m)
-    a = math.radians(90.0 + cam.pitch_deg)
-    g = math.radians(-cam.heading_deg)
-    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
-    rz = np.array([[math.cos(g), -math.sin(g), 0], [math.sin(g), math.cos(g), 0], [0, 0, 1]])
-    return (np.array([cam.x_m, cam.y_m, z], np.float64), rz @ rx,
+    return (np.array([cam.x_m, cam.y_m, z], np.float64),
+            camera_rotation(cam.heading_deg, cam.pitch_deg),
             math.tan(math.radians(cam.fov_deg) / 2.0))
 
 

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from .dicing import camera_rotation
 from .heightmap import Heightmap, terrain_height_at
 from .scene import CameraSpec
 
@@ -43,16 +44,6 @@ def surface_points(heightmap: Heightmap, max_side: int = MAX_SIDE) -> np.ndarray
     return np.stack([X.ravel(), Y.ravel(), z.ravel()], axis=-1)
 
 
-def _axes(heading_deg: float, pitch_deg: float):
-    """(right, up, forward) unit vectors of a camera with this heading and pitch."""
-    a = math.radians(90.0 + pitch_deg)
-    g = math.radians(-heading_deg)
-    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
-    rz = np.array([[math.cos(g), -math.sin(g), 0], [math.sin(g), math.cos(g), 0], [0, 0, 1]])
-    r = rz @ rx
-    return r[:, 0], r[:, 1], -r[:, 2]
-
-
 def frame_camera(heightmap: Heightmap, camera: CameraSpec | None = None, *,
                  aspect: float = 16 / 9, heading_deg: float = HEADING_DEG,
                  pitch_deg: float = PITCH_DEG, margin: float = 1.1) -> CameraSpec:
@@ -63,7 +54,8 @@ def frame_camera(heightmap: Heightmap, camera: CameraSpec | None = None, *,
     field of view; sets position, height above the terrain, heading and pitch.
     """
     cam = camera if camera is not None else CameraSpec()
-    right, up, fwd = _axes(heading_deg, pitch_deg)
+    r = camera_rotation(heading_deg, pitch_deg)
+    right, up, fwd = r[:, 0], r[:, 1], -r[:, 2]
     pts = surface_points(heightmap)
     centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
     q = pts - centre
