@@ -4,6 +4,7 @@
                   [--save-blend FILE] [--overwrite]
     python rtc.py export-rsl SCENE.toml --out DIR [--render] [--noise baked|procedural]
     python rtc.py preview SCENE.toml --out DIR
+    python rtc.py export-maps SCENE.toml --out DIR [--overwrite]   (height, fields, weights)
     python rtc.py farm SCENE.toml ...        (with dask.distributed and the farm/ folder)
     blender --background --python rtc.py -- render SCENE.toml --out OUT.png ...
 

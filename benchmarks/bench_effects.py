@@ -11,6 +11,18 @@ built from the scene with *all* its effects off plus one:
 * ``world volume``   — for the record: the haze as a *world* volume (with the
   depth variant's set-up otherwise) — Cycles' sun lamp is then blocked by the
   infinite haze, which the mean brightness shows.
+* ``+clouds``        — the cloud layer (issue 18): the plane ``RTC Clouds`` with its
+  transparent mix; the scene's own ``[effects.clouds]`` when it has one, else
+  :data:`BENCH_CLOUDS` (altitude: the terrain's top + 110 m).
+
+Clouds at equal noise: a transparent, stochastically sampled plane adds noise
+(the sun's shadow rays and the camera rays see a mix of closures), so besides
+the time at equal samples the clouds section measures each variant's noise
+(RMSE of seed 0 against seed 1) and gives the time ratio at *equal noise*:
+t_clouds/t_none × (noise_clouds/noise_none)² (noise ∝ 1/√samples). With
+``--aqsis`` (Aqsis on PATH, RTC_AQSIS or /tmp/aqsis-prefix) it also times the
+export and the Aqsis render with and without clouds and compares each with
+Cycles (mean |sRGB difference|).
 
 After one untimed warm-up render (the first render of a process loads
 Cycles' kernels), renders are interleaved (one of each variant per round,
@@ -33,6 +45,7 @@ disturbed by other processes on shared cores than wall time).
 
 Run: .venv/bin/python benchmarks/bench_effects.py [--scene scenes/lake.toml]
      [--res 200x125] [--samples 16] [--repeats 5] [--ref-factor 8] [--out DIR]
+     [--only none,+clouds] [--aqsis]
 """
 
 from __future__ import annotations
@@ -57,7 +70,11 @@ import OpenImageIO as oiio  # noqa: E402
 from rtc_terrain.node_groups.build import build_scene  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
 
-VARIANTS = ("none", "+sky", "+haze (volume)", "+haze (depth)", "+water", "world volume")
+VARIANTS = ("none", "+sky", "+haze (volume)", "+haze (depth)", "+water", "world volume",
+            "+clouds", "+clouds (volume)")
+#: The clouds of the ``+clouds`` variant when the scene has none (altitude: top + 110 m).
+BENCH_CLOUDS = {"coverage": 0.5, "density": 3.0, "softness": 0.3, "feature_size_m": 150.0,
+                "seed": 2}
 
 
 def _variant(scene, name: str, density: float):
@@ -66,6 +83,17 @@ def _variant(scene, name: str, density: float):
     e.sky.kind = "colour"
     e.haze.enabled = False
     e.water.enabled = False
+    clouds_on = e.clouds.enabled
+    e.clouds.enabled = False
+    if name in ("+clouds", "+clouds (volume)"):
+        e.clouds.enabled = True
+        e.clouds.method = "volume" if name == "+clouds (volume)" else "plane"
+        if not clouds_on:
+            from rtc_terrain.terrain_model.terrain import load_terrain
+
+            for k, v in BENCH_CLOUDS.items():
+                setattr(e.clouds, k, v)
+            e.clouds.altitude_m = float(load_terrain(s).range_m) + 110.0
     if name == "+sky":
         e.sky.kind = "physical"
     elif name in ("+haze (volume)", "+haze (depth)", "world volume"):
@@ -163,7 +191,12 @@ def main(argv=None) -> int:
                     help="haze density (default: the scene's)")
     ap.add_argument("--denoise", action="store_true", help="denoise (default off: raw cost)")
     ap.add_argument("--out", default=None, help="keep the renders here")
+    ap.add_argument("--only", default=None,
+                    help="comma-separated variants to time (default all), e.g. none,+clouds")
+    ap.add_argument("--aqsis", action="store_true",
+                    help="clouds: also time the RSL export + Aqsis render, compare with Cycles")
     args = ap.parse_args(argv)
+    variants = tuple(v for v in VARIANTS if args.only is None or v in args.only.split(","))
     res = tuple(int(v) for v in args.res.lower().split("x"))
     scene = load_scene(args.scene)
     density = args.density if args.density is not None else scene.effects.haze.density
@@ -174,31 +207,37 @@ def main(argv=None) -> int:
           f"{args.samples} samples, denoise {'on' if args.denoise else 'off'}, haze density "
           f"{density:g}/m, {args.repeats} interleaved rounds")
     print(f"# {machine()}; Blender {bpy.app.version_string}")
-    wall = {v: [] for v in VARIANTS}
-    cpu = {v: [] for v in VARIANTS}
+    wall = {v: [] for v in variants}
+    cpu = {v: [] for v in variants}
     _build(scene, "none", density, res, args.samples, 0, args.denoise)
     _render(out / "warm_up.png")         # untimed: the first render loads Cycles' kernels
     mask = _terrain_mask(out)
     for k in range(args.repeats):
-        for v in VARIANTS:
+        for v in variants:
             _build(scene, v, density, res, args.samples, 0, args.denoise)
             w, c = _render(out / f"{_slug(v)}.png")
             wall[v].append(w)
             cpu[v].append(c)
         print(f"# round {k + 1}: " + ", ".join(f"{v} {wall[v][-1]:.2f} s ({cpu[v][-1]:.2f} s CPU)"
-                                               for v in VARIANTS), flush=True)
+                                               for v in variants), flush=True)
     base_w = statistics.median(wall["none"])
     base_c = statistics.median(cpu["none"])
     print()
     print("| variant | median wall (s) | ratio | median CPU (s) | ratio | wall runs (s) "
           "| mean brightness |")
     print("|---|---|---|---|---|---|---|")
-    for v in VARIANTS:
+    for v in variants:
         mw, mc = statistics.median(wall[v]), statistics.median(cpu[v])
         runs = " ".join(f"{t:.2f}" for t in wall[v])
         print(f"| {v} | {mw:.2f} | {mw / base_w:.2f} | {mc:.2f} | {mc / base_c:.2f} | {runs} "
               f"| {_mean(out / f'{_slug(v)}.png'):.3f} |")
     print("\n(ratios to 'none'; mean brightness: sRGB 0..1 of the last render)")
+
+    if "+clouds" in variants and "none" in variants:
+        _clouds_section(scene, density, res, args, out, wall, cpu)
+    if "+haze (volume)" not in variants or "+haze (depth)" not in variants:
+        print(f"\nrenders in {out}")
+        return 0
 
     # accuracy of the haze methods
     _build(scene, "+haze (volume)", density, res, args.samples * args.ref_factor, 7, False)
@@ -226,7 +265,83 @@ def main(argv=None) -> int:
 
 def _slug(v: str) -> str:
     return {"none": "none", "+sky": "sky", "+haze (volume)": "haze_volume",
-            "+haze (depth)": "haze_depth", "+water": "water", "world volume": "world_volume"}[v]
+            "+haze (depth)": "haze_depth", "+water": "water", "world volume": "world_volume",
+            "+clouds": "clouds", "+clouds (volume)": "clouds_volume"}[v]
+
+
+def _clouds_section(scene, density, res, args, out, wall, cpu) -> None:
+    """Clouds: noise (seed 0 vs seed 1) and the time ratio at equal noise; with --aqsis the
+    export + Aqsis cost and the Cycles–Aqsis difference with and without clouds."""
+    noise = {}
+    for v in ("none", "+clouds"):
+        _build(scene, v, density, res, args.samples, 1, args.denoise)
+        _render(out / f"{_slug(v)}_seed1.png")
+        noise[v] = _rmse(out / f"{_slug(v)}.png", out / f"{_slug(v)}_seed1.png")
+    tw = statistics.median(wall["+clouds"]) / statistics.median(wall["none"])
+    tc = statistics.median(cpu["+clouds"]) / statistics.median(cpu["none"])
+    k = (noise["+clouds"] / max(noise["none"], 1e-9)) ** 2
+    c = _variant(scene, "+clouds", density).effects.clouds
+    print(f"\nClouds ({args.samples} samples; altitude {c.altitude_m:g} m, coverage "
+          f"{c.coverage:g}, density {c.density:g}, feature size {c.feature_size_m:g} m):")
+    print("| quantity | none | +clouds | ratio |")
+    print("|---|---|---|---|")
+    print(f"| noise (RMSE seed 0 vs 1) | {noise['none']:.4f} | {noise['+clouds']:.4f} "
+          f"| {noise['+clouds'] / max(noise['none'], 1e-9):.2f} |")
+    print(f"| time at equal samples (wall / CPU) | 1 | {tw:.2f} / {tc:.2f} | |")
+    print(f"| time at equal noise (wall / CPU, × (noise ratio)²) | 1 | {tw * k:.2f} / "
+          f"{tc * k:.2f} | |")
+    if "+clouds (volume)" in wall:
+        _clouds_methods(scene, density, res, args, out, wall, cpu)
+    if args.aqsis:
+        _clouds_aqsis(scene, density, res, args, out)
+
+
+def _clouds_methods(scene, density, res, args, out, wall, cpu) -> None:
+    """The cheap plane against the volume, as for haze: time at equal samples, and each
+    method's RMSE against a volume render at ``ref_factor`` × the samples (the reference)."""
+    _build(scene, "+clouds (volume)", density, res, args.samples * args.ref_factor, 7, False)
+    ref = out / "clouds_volume_ref.png"
+    _render(ref)
+    tv = statistics.median(wall["+clouds (volume)"]) / statistics.median(wall["+clouds"])
+    print(f"\nClouds, plane against volume ({args.samples} samples; reference: the volume at "
+          f"{args.samples * args.ref_factor} samples, another seed):")
+    print("| method | time (wall, × the plane) | RMSE against the volume reference |")
+    print("|---|---|---|")
+    for v, t in (("+clouds", 1.0), ("+clouds (volume)", tv)):
+        print(f"| {v} | {t:.2f} | {_rmse(out / f'{_slug(v)}.png', ref):.4f} |")
+
+
+def _clouds_aqsis(scene, density, res, args, out) -> None:
+    import dataclasses
+
+    import numpy as np
+
+    from rtc_terrain.rsl_export import aqsis
+    from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, RIB_FILE
+    from rtc_terrain.rtc_addon.renderman import export_renderman
+
+    tools = aqsis.find_aqsis()
+    if tools is None:
+        print(f"\n(--aqsis: Aqsis not found: {aqsis.HOW_TO_GET})")
+        return
+    print("\nClouds in Aqsis (same size; Cycles at the samples above, both 8-bit sRGB):")
+    print("| variant | export (s) | aqsis (s) | mean \\|sRGB diff\\| vs Cycles |")
+    print("|---|---|---|---|")
+    for v in ("none", "+clouds"):
+        s = _variant(scene, v, density)
+        s.image = dataclasses.replace(s.image, width=res[0], height=res[1],
+                                      samples=args.samples)
+        folder = out / f"aqsis_{_slug(v)}"
+        t = time.perf_counter()
+        res_rm = export_renderman(s, folder, overwrite=True)    # Cycles' sky baked, as the CLI
+        t_export = time.perf_counter() - t
+        for f in res_rm.files:
+            if f.suffix == ".sl":
+                aqsis.compile_shader(tools, f)
+        r = aqsis.render_rib(tools, folder, RIB_FILE, [IMAGE_FILE])
+        a = oiio.ImageBuf(str(folder / IMAGE_FILE)).get_pixels(oiio.FLOAT)[..., :3]
+        b = oiio.ImageBuf(str(out / f"{_slug(v)}.png")).get_pixels(oiio.FLOAT)[..., :3]
+        print(f"| {v} | {t_export:.2f} | {r.seconds:.2f} | {float(np.abs(a - b).mean()):.4f} |")
 
 
 if __name__ == "__main__":

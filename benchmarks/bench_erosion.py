@@ -112,6 +112,32 @@ def bench_convergence(n, starts=(100, 200, 400), extra=100):
               f"(RMS change from the input {total:.4f} m; {s + extra} steps take {tb:.2f} s)")
 
 
+def bench_picture(starts=(100, 200, 400), extra=100):
+    """The picture, not only the heights: the Alpine valley preset's layers, lit, top-down
+    (``terrain_model.preview.reference_render``, 8-bit sRGB) after N and N + 100 steps."""
+    from rtc_terrain.terrain_model import preview, reference, terrain
+    from rtc_terrain.terrain_model.scene_io import load_scene
+
+    scene = load_scene(pathlib.Path(__file__).resolve().parents[1] / "scenes" / "alpine_valley.toml")
+    print(f"4. what accuracy costs in the picture: Alpine valley ({scene.terrain.generator.width}², "
+          f"its erosion settings), RMSE of the reference's lit top-down render from N to "
+          f"N+{extra} hydraulic steps (8-bit sRGB, 0..1)")
+    base = scene.terrain.erosion
+    images = {}
+    for k in sorted({s for s in starts} | {s + extra for s in starts}):
+        scene.terrain.erosion = dataclasses.replace(base, iterations=k)
+        hm = terrain.load_terrain(scene)
+        plan = terrain.plan_for(scene, hm)
+        pts, nrm = reference.grid_points_normals(hm.heights, *hm.cell_xy_m)
+        images[k] = preview.reference_render(plan, pts, nrm, terrain.lighting_for(scene),
+                                             fields=terrain.fields_for(plan, hm)) / 255.0
+    for s in starts:
+        rmse = float(np.sqrt(np.mean((images[s + extra] - images[s]) ** 2)))
+        changed = float(np.mean(np.abs(images[s + extra] - images[s]).max(axis=-1) > 8 / 255))
+        print(f"   N = {s:4d}: RMSE(picture[N+{extra}] − picture[N]) = {rmse:.4f}   "
+              f"({changed:.1%} of the pixels change by more than 8 levels)")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="257² and 513² only, 1 repeat")
@@ -122,6 +148,7 @@ def main(argv=None):
     bench_steps(sizes, repeats)
     bench_analysis(sizes[-1], repeats)
     bench_convergence(257 if args.quick else 513)
+    bench_picture()
 
 
 if __name__ == "__main__":

@@ -118,7 +118,8 @@ def run_preset(preset, res, spp, repeats, subdivision_cap, sweeps=True, log=prin
 
     def add(key, kw, plan=None):
         plan = plan if plan is not None else s.plan(**kw)
-        sig = signature(plan)
+        sig = (signature(plan), tuple(float(tp.bias) for lp in plan.layers
+                                      for tp in lp.colour_turbulence if tp is not None))
         if sig in seen:
             return seen[sig]
         seen[sig] = key
@@ -140,6 +141,9 @@ def run_preset(preset, res, spp, repeats, subdivision_cap, sweeps=True, log=prin
 
     fp_plan = capped_plan(fp["footprint_m"])
     fp_key = add("footprint", {"footprint_m": fp["footprint_m"]}, fp_plan)
+    # the same cap through the plan: each dropped colour octave keeps its mean
+    fp_mean_key = add("footprint_mean", {"footprint_m": fp["footprint_m"]},
+                      plan_for(s.spec, s.heightmap, octave_caps=Q.footprint_caps(fp["footprint_m"])))
     native_plan = capped_plan(fp_native)
 
     def half_capped(part):
@@ -218,7 +222,8 @@ def run_preset(preset, res, spp, repeats, subdivision_cap, sweeps=True, log=prin
            "layers": len(full.layers),
            "variants": rows, "joint": joint, "colour_only": colour_only, "bump_only": bump_only,
            "noise_floor": noise,
-           "footprint": {**fp, "key": fp_key, "colour_key": fp_colour_key,
+           "footprint": {**fp, "key": fp_key, "mean_key": fp_mean_key,
+                         "colour_key": fp_colour_key,
                          "bump_key": fp_bump_key, "native_width_px": s.spec.image.width,
                          "native_footprint_m": fp_native,
                          "caps": [[sig[0], sig[1]] for sig in signature(fp_plan)],
@@ -232,9 +237,12 @@ def run_preset(preset, res, spp, repeats, subdivision_cap, sweeps=True, log=prin
                                                 if per_node["colour_s"] else float("nan"))},
            "wall_seconds": time.perf_counter() - t_start}
     fr = rows[fp_key]
+    fm = rows[fp_mean_key]
     log(f"{preset}: full {t_full:.2f} s; footprint {fp['footprint_m']:.3f} m at "
         f"{fp['distance_m']:.1f} m (bpy {fp['bpy_distance_m']:.1f} m) → {fp_key}: "
-        f"×{fr['time_ratio']:.2f} time, RMSE {fr['rmse']:.4f} (noise floor {noise['rmse']:.4f}); "
+        f"×{fr['time_ratio']:.2f} time, RMSE {fr['rmse']:.4f}, with the means kept "
+        f"{fp_mean_key}: ×{fm['time_ratio']:.2f}, RMSE {fm['rmse']:.4f} "
+        f"(noise floor {noise['rmse']:.4f}); "
         f"per colour octave {c_slope * 1e3:.1f}±{c_se * 1e3:.1f} ms, per bump octave "
         f"{b_slope * 1e3:.1f}±{b_se * 1e3:.1f} ms; per node bump/colour "
         f"{out['cost']['bump_vs_colour_per_node']:.2f}")

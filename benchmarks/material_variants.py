@@ -57,7 +57,8 @@ from rtc_terrain.node_groups.bump import build_bump_group
 from rtc_terrain.node_groups.datablocks import (PREFIX, feed, get_or_create_material, link, new_node,
                          remove_unused_rtc_groups, rgba, socket, tag)
 from rtc_terrain.node_groups.four_colour import build_four_colour_group
-from rtc_terrain.node_groups.resolve import build_resolve_group, set_resolve_inputs
+from rtc_terrain.node_groups.material import field_lookup
+from rtc_terrain.node_groups.resolve import QUANTITY_INPUTS, build_resolve_group, set_resolve_inputs
 from rtc_terrain.node_groups.terrain_inputs import build_terrain_inputs_group
 from rtc_terrain.node_groups.turbulence import build_turbulence_group, set_turbulence_inputs
 
@@ -91,6 +92,7 @@ class _Base:
         self.plan = plan
         self.ambient = np.asarray(ambient_rgb, dtype=_F32).reshape(3)
         self.shading = shading
+        self.fields = {}
 
     def node(self, idname, name, location=(0.0, 0.0), **props):
         return new_node(self.tree, idname, name, location, rtc_tag=True, **props)
@@ -146,9 +148,15 @@ class _Base:
     def resolve(self, lp, terms, rn, y):
         g = build_resolve_group(terms, rn is not None)
         res = self.group_node(g, _name(lp.index, "Resolve"), (-900.0, y - 650.0))
-        for q in ("Height", "Slope"):
+        for q in ("Height", "Slope", "Normal"):
             if q in res.inputs:
                 link(self.tree, self.ti[q], res.inputs[q])
+        for k, q in enumerate(self.plan.fields):          # analysis fields, as the shipped one
+            if QUANTITY_INPUTS[q] in res.inputs:
+                if q not in self.fields:
+                    self.fields[q] = field_lookup(self.plan, q, self.ti["Position"], self.node,
+                                                  (-1800.0, 500.0 + 260.0 * len(self.fields)))
+                link(self.tree, self.fields[q], res.inputs[QUANTITY_INPUTS[q]])
         if rn is not None:
             link(self.tree, rn, res.inputs["Noise"])
         set_resolve_inputs(res, terms)
@@ -340,7 +348,8 @@ class _Mirror(_Base):
             closures.append(closure)
             # mask: all four limits, crossover noise always evaluated
             have = {t.kind: t for t in lp.mask_terms}
-            terms = tuple(have.get(k, _NEUTRAL[k]) for k in _KINDS)
+            terms = tuple(have.get(k, _NEUTRAL[k]) for k in _KINDS) + tuple(
+                t for t in lp.mask_terms if t.kind not in _KINDS)   # analysis limits, as planned
             ctp = lp.crossover if lp.crossover is not None else _zero_turbulence(
                 None, offsets[SLOT_CROSSOVER], NoiseParams(0.8, 0.7, 4, 0.5))
             rn = self.turbulence(lp.index, "Cross T", ctp, y - 650.0)

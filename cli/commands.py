@@ -1,4 +1,4 @@
-"""The commands of ``rtc``: ``render``, ``export-rsl``, ``preview``.
+"""The commands of ``rtc``: ``render``, ``export-rsl``, ``preview``, ``export-maps``.
 
 Each is a :class:`Command` (name, help, arguments, the function that runs it);
 :data:`COMMANDS` lists them in the order ``rtc --help`` shows. Another
@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-import re
 import time
 import typing
 
 from .args import (OVERWRITE_FIX, PROG, UsageError, output_file, positive_float, positive_int,
                    resolution)
 
-__all__ = ["Command", "COMMANDS", "RENDER", "EXPORT_RSL", "PREVIEW", "say"]
+__all__ = ["Command", "COMMANDS", "RENDER", "EXPORT_RSL", "PREVIEW", "EXPORT_MAPS", "say"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,6 +55,10 @@ def _render_arguments(p) -> None:
                          help="the most samples whose render fits in SECONDS, predicted by the "
                               "probe (which runs first and is not counted)")
     p.add_argument("--res", type=resolution, metavar="WxH", help="override image width/height")
+    p.add_argument("--octaves", choices=("full", "footprint"),
+                   help="override image.octaves: every noise octave, or per layer only those "
+                        "not finer than a pixel at the nearest terrain (the dropped colour "
+                        "octaves keep their mean)")
     p.add_argument("--save-blend", metavar="FILE", help="also save the built scene as a .blend")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
 
@@ -99,6 +102,8 @@ def run_render(args) -> int:
         if blend.resolve() == out.resolve():
             raise UsageError("--save-blend and --out name the same file")
     scene_spec = load_scene(args.scene)          # RTCError → one line
+    if args.octaves is not None:
+        scene_spec.image.octaves = args.octaves
 
     from ..node_groups.build import build_scene
     from ..node_groups.render_file import fresh_scene, render_to_file, save_blend
@@ -112,6 +117,12 @@ def run_render(args) -> int:
     say(f"built {scene_spec.name!r}: terrain {hm.cols}×{hm.rows} at {hm.cell_text}, "
         f"{len(result.plan.layers)} layers, {r.resolution_x}×{r.resolution_y} px, "
         f"{bpy_scene.cycles.samples} samples ({time.monotonic() - t0:.1f} s)")
+    capped = [lp.name for lp in result.plan.layers
+              if any(t is not None and t.bias != 0 for t in lp.colour_turbulence)]
+    if scene_spec.image.octaves == "footprint":
+        say(f"quality: octaves capped at the pixel footprint; colour octaves dropped (means "
+            f"kept) in {len(capped)} of {len(result.plan.layers)} layers"
+            + (f" ({', '.join(capped)})" if capped else ""))
     for w in result.warnings:
         say(f"warning: {w}")
     choice = _choose_quality(args, scene_spec, bpy_scene)
@@ -190,7 +201,9 @@ def _preview_arguments(p) -> None:
 
 
 def _safe_name(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "layer"
+    from ..terrain_model.maps import safe_name      # the one implementation
+
+    return safe_name(text)
 
 
 def run_preview(args) -> int:
@@ -202,9 +215,11 @@ def run_preview(args) -> int:
     hm = terrain.load_terrain(scene)
     plan = terrain.plan_for(scene, hm)
     pts, nrm = reference.grid_points_normals(hm.heights, *hm.cell_xy_m)
-    images = {"reference.png": preview.reference_render(plan, pts, nrm, terrain.lighting_for(scene))}
+    fields = terrain.fields_for(plan, hm)
+    images = {"reference.png": preview.reference_render(plan, pts, nrm, terrain.lighting_for(scene),
+                                                        fields=fields)}
     sun = terrain.sun_direction(scene.sun.azimuth_deg, scene.sun.elevation_deg)
-    cache = preview.CoverageCache(pts, nrm)
+    cache = preview.CoverageCache(pts, nrm, fields=fields)
     shade = preview.hillshade(nrm, sun)
     for lp in plan.layers[1:]:
         images[f"coverage_{lp.index:02d}_{_safe_name(lp.name)}.png"] = preview.coverage_overlay(
@@ -226,5 +241,44 @@ PREVIEW = Command("preview", run_preview, _preview_arguments,
                   description="Write REFERENCE.png (lit, tree-resolved colour, top-down) and one "
                               "coverage PNG per layer (red = full, orange = crossover band).")
 
+
+
+# ---------------------------------------------------------------------------
+# export-maps
+# ---------------------------------------------------------------------------
+
+def _export_maps_arguments(p) -> None:
+    p.add_argument("scene", metavar="SCENE.toml", help="scene file")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="folder for the maps (created if missing)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+
+
+def run_export_maps(args) -> int:
+    """The terrain's maps for other tools (``terrain_model.maps``, bpy-free)."""
+    from ..terrain_model.maps import export_maps
+    from ..terrain_model.scene_io import load_scene
+
+    out = pathlib.Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out.absolute()}: is a file, not a folder")
+    result = export_maps(load_scene(args.scene), out, overwrite=args.overwrite, progress=say,
+                         overwrite_fix=OVERWRITE_FIX)
+    for w in result.warnings:
+        say(f"warning: {w}")
+    say(f"exported {len(result.files)} files into {result.folder} "
+        f"({sum(result.seconds.values()):.1f} s)")
+    return 0
+
+
+EXPORT_MAPS = Command("export-maps", run_export_maps, _export_maps_arguments,
+                      help="write the terrain's height, analysis and layer-weight maps for other "
+                           "tools (no Cycles)",
+                      description="Write height.exr (metres), flow.exr, curvature.exr, "
+                                  "aspect.exr, exposure.exr (deposition.exr and erosion.json "
+                                  "when eroded), weights/<layer>.png (16-bit visible weights, "
+                                  "summing to 1) and weights.json into DIR, north-up, at the "
+                                  "heightmap's samples.")
+
 #: The commands of the extension's command line, in ``--help`` order.
-COMMANDS = (RENDER, EXPORT_RSL, PREVIEW)
+COMMANDS = (RENDER, EXPORT_RSL, PREVIEW, EXPORT_MAPS)

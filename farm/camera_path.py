@@ -56,7 +56,7 @@ from dataclasses import dataclass
 from ..terrain_model.errors import RTCError
 
 __all__ = ["CameraPathError", "CameraPath", "load_camera_path", "camera_path_from_dict",
-           "CHANNELS"]
+           "CHANNELS", "cloud_wind_overrides", "cloud_wind_at"]
 
 #: Camera fields a key can set (the ``[camera]`` section's own names).
 CHANNELS = ("x_m", "y_m", "height_above_terrain_m", "heading_deg", "pitch_deg", "fov_deg")
@@ -300,3 +300,27 @@ def load_camera_path(path, base_camera=None) -> CameraPath:
     except tomllib.TOMLDecodeError as exc:
         raise CameraPathError(str(path), "file", f"is not valid TOML: {exc}") from None
     return camera_path_from_dict(data, base_camera, str(path))
+
+
+# ---------------------------------------------------------------------------
+# Drifting clouds (issue 18): the wind moves the cloud layer frame by frame
+# ---------------------------------------------------------------------------
+
+def cloud_wind_at(clouds, frame: float) -> tuple:
+    """The cloud pattern's offset (x, y metres) at ``frame``: wind_offset_m + frame ·
+    wind_m_per_frame (``[effects.clouds]``; frame 0 renders wind_offset_m)."""
+    (ox, oy), (vx, vy) = clouds.wind_offset_m, clouds.wind_m_per_frame
+    return float(ox) + float(frame) * float(vx), float(oy) + float(frame) * float(vy)
+
+
+def cloud_wind_overrides(scene, frame: float) -> list:
+    """The override that gives frame ``frame`` its clouds' offset — ``[("effects.clouds.
+    wind_offset_m", [x, y])]`` — or [] when the scene has no clouds or no wind (so a scene
+    without them plans exactly as before). ``rtc farm --frames`` adds it to every frame's
+    camera overrides; the task key then differs frame by frame."""
+    clouds = getattr(getattr(scene, "effects", None), "clouds", None)
+    if clouds is None or not clouds.enabled:
+        return []
+    if not any(float(v) != 0.0 for v in clouds.wind_m_per_frame):
+        return []
+    return [("effects.clouds.wind_offset_m", list(cloud_wind_at(clouds, frame)))]

@@ -41,6 +41,7 @@ from ..terrain_model.errors import RTCError
 from ..terrain_model.scene import Scene
 from ..terrain_model.scene_io import load_scene, scene_from_dict, scene_to_dict
 from . import fields
+from .camera_path import cloud_wind_overrides
 from .tasks import FORMATS, RESULT_VERSION
 
 __all__ = ["FORMATS", "Task", "Job", "JobError", "parse_frames", "parse_tiles", "tile_rects",
@@ -258,6 +259,7 @@ def plan_frames(base: BaseScene, out_dir, frames, camera_path, *, fmt: str = "pn
     for f in frames:
         cam = camera_path.camera_at(f)
         ov = list(base_overrides) + [(f"camera.{k}", float(v)) for k, v in cam.items()]
+        ov += cloud_wind_overrides(scene, f)        # drifting clouds (camera_path.py)
         name = f"frame_{f:0{digits}d}" if f >= 0 else f"frame_m{-f:0{digits}d}"
         tasks.append(_plan_task(base, ov, name=name, out=out_dir / "frames" / f"{name}{suffix}",
                                 fmt=fmt, labels={"frame": f}, context=f"frame {f}"))

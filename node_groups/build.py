@@ -42,6 +42,7 @@ from ..terrain_model.scene import Scene, validate_scene
 from ..terrain_model.terrain import lighting_for, load_terrain, plan_for
 from . import adaptive as _adaptive
 from . import effects as _effects
+from . import field_textures as _field_textures
 from . import mesh as _mesh
 from .datablocks import PREFIX, is_rtc, remove_unused_rtc_groups, tag
 from .rollback import rollback_on_error
@@ -76,6 +77,8 @@ class BuildResult:
     """bpy.types.Object "RTC Water", or None."""
     haze: object = None
     """bpy.types.Object "RTC Haze" (volume haze), or None."""
+    clouds: object = None
+    """bpy.types.Object "RTC Clouds" (the cloud plane, ``node_groups.clouds``), or None."""
 
     @property
     def terrain_object(self):
@@ -233,6 +236,8 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
     # ---- create: bpy ----------------------------------------------------------------
     bpy_scene = bpy_scene if bpy_scene is not None else bpy.context.scene
     with rollback_on_error():
+        fields = _field_textures.ensure_field_images(plan, hm, pack=method != "adaptive")
+        _field_textures.remove_field_images(keep={img.name for img in fields})
         material = _material(plan, ambient_rgb, material_builder)
         terrain = _mesh.build_terrain_object(
             hm, name=TERRAIN_NAME, collection=None if bpy.data.objects.get(TERRAIN_NAME)
@@ -261,14 +266,20 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
         kw = {} if diffuse_bounces is None else {"diffuse_bounces": diffuse_bounces}
         warnings += setup_render(scene_spec, bpy_scene, samples=samples, resolution=resolution,
                                  glossy_bounces=1 if fx.water is not None else 0, **kw)
+        clouds = None
+        if fx.clouds is not None:     # after setup_render: it sets the transparent bounces
+            from .clouds import build_clouds
+
+            clouds = build_clouds(fx.clouds, bpy_scene, terrain_object=terrain, camera=camera)
         if method == "adaptive":
             _adaptive.scene_settings(bpy_scene, terrain)
         bpy_scene["rtc_scene_name"] = scene_spec.name
+        bpy_scene["rtc_octaves"] = scene_spec.image.octaves
         bpy_scene["rtc_generated"] = True
     purge_rtc_orphans()
     if not math.isfinite(rms):
         rms = 0.0
     return BuildResult(terrain=terrain, material=material, camera=camera, sun=sun, world=world,
                        heightmap=hm, plan=plan, decimation_rms_m=float(rms), warnings=warnings,
-                       effects=fx, water=water, haze=haze)
+                       effects=fx, water=water, haze=haze, clouds=clouds)
 

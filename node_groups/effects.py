@@ -34,10 +34,12 @@ Everything comes from the model's :class:`~..terrain_model.effects.EffectsPlan`
   waves have a size, ``RTC Water Coordinates`` → ``RTC Water Waves`` (Noise
   Texture) → ``RTC Water Bump``.
 
+* **Clouds**: ``node_groups/clouds.py`` (the plane ``RTC Clouds``).
+
 An effect that is off has no object, no node and no bounce:
 :func:`remove_effect_objects` deletes a previous build's ``RTC Water`` /
-``RTC Haze`` objects, and ``scene_setup.setup_render`` adds glossy bounces
-only for water.
+``RTC Haze`` / ``RTC Clouds`` objects, and ``scene_setup.setup_render`` adds glossy bounces
+only for water (``clouds.build_clouds`` the transparent bounces only for clouds).
 """
 
 from __future__ import annotations
@@ -373,5 +375,8 @@ def remove_effect_objects(names) -> list[str]:
 
 def effect_objects(effects: EffectsPlan) -> dict:
     """Which effect objects a plan needs: {name: wanted}."""
+    from .clouds import CLOUDS_NAME
+
     return {WATER_NAME: effects.water is not None,
-            HAZE_NAME: effects.haze is not None and effects.haze.method == "volume"}
+            HAZE_NAME: effects.haze is not None and effects.haze.method == "volume",
+            CLOUDS_NAME: getattr(effects, "clouds", None) is not None}

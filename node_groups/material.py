@@ -58,12 +58,13 @@ import numpy as np
 
 from ..terrain_model.plan import SLOT_BUMP, SLOT_CROSSOVER, LayerPlan, ScenePlan
 from .bump import GROUP_NAME as BUMP_GROUP
+from .field_textures import field_image_name
 from .bump import build_bump_group
 from .datablocks import (PREFIX, GroupRegistry, feed, get_or_create_material, is_rtc, link,
                          new_node, remove_unused_rtc_groups, rgba, socket, tag)
 from .four_colour import GROUP_NAME as FOUR_COLOUR_GROUP
 from .four_colour import build_four_colour_group
-from .resolve import build_resolve_group, resolve_group_name, set_resolve_inputs
+from .resolve import QUANTITY_INPUTS, build_resolve_group, resolve_group_name, set_resolve_inputs
 from .terrain_inputs import GROUP_NAME as TERRAIN_INPUTS_GROUP
 from .terrain_inputs import build_terrain_inputs_group
 from .turbulence import build_turbulence_group, set_turbulence_inputs, turbulence_group_name
@@ -102,6 +103,7 @@ class _Builder:
         self.shading = shading
         self.aovs = aov_outputs
         self._aov_row = 0
+        self._fields = {}
 
     # -- helpers ---------------------------------------------------------
     def node(self, idname, name, location, **props):
@@ -132,8 +134,25 @@ class _Builder:
         link(self.tree, self.inputs.outputs["Position"], n.inputs["Vector"])
         set_turbulence_inputs(n, tp)
         out = n.outputs["Value"]
+        if tp.bias != 0.0:       # the mean of the octaves a quality cap dropped
+            add = self.node("ShaderNodeMath", layer_node_name(lp.index, f"{role} Mean"),
+                            (location[0] + 180.0, location[1]), operation="ADD")
+            link(self.tree, out, add.inputs[0])
+            add.inputs[1].default_value = float(tp.bias)
+            out = add.outputs[0]
         self.aov(f"rtc_t_{lp.index}_{slot}", out, "VALUE")
         return out
+
+    def field(self, name: str):
+        """The analysis field ``name`` at the shading point (:func:`field_lookup`), once."""
+        sock = self._fields.get(name)
+        if sock is None:
+            k = len(self._fields)
+            sock = field_lookup(self.plan, name, self.inputs.outputs["Position"], self.node,
+                                (_X_INPUTS, 500.0 + 260.0 * k))
+            self._fields[name] = sock
+            self.aov(f"rtc_field_{name}", sock, "VALUE")
+        return sock
 
     # -- parts -----------------------------------------------------------
     def build(self):
@@ -258,9 +277,13 @@ class _Builder:
                                 lp.mask_terms, has_noise)
             res = self.group_node(g, layer_node_name(lp.index, "Resolve"), (_X_GROUP, y - 650.0))
             ti = self.inputs.outputs
-            for q in ("Height", "Slope"):
+            for q in ("Height", "Slope", "Normal"):
                 if q in res.inputs:
                     link(tree, ti[q], res.inputs[q])
+            for q in self.plan.fields:
+                name = QUANTITY_INPUTS[q]
+                if name in res.inputs:
+                    link(tree, self.field(q), res.inputs[name])
             if rn is not None:
                 link(tree, rn, res.inputs["Noise"])
             set_resolve_inputs(res, lp.mask_terms)
@@ -279,6 +302,34 @@ class _Builder:
         self.aov(f"rtc_mask_{lp.index}", own if own is not None else 1.0, "VALUE")
         self.aov(f"rtc_eff_{lp.index}", eff if eff is not None else 1.0, "VALUE")
         return eff
+
+
+def field_lookup(plan: ScenePlan, name: str, position, make_node, location):
+    """The analysis field ``name`` at the shading point: its image (``field_textures``),
+    Image Texture *Linear* at u′ = ½ + x·sx, v′ = ½ + y·sy of the object ``position``
+    (texel centres = samples: bilinear between them), its red channel. ``make_node(idname,
+    name, location, **props)`` creates the (tagged) nodes; returns the value socket."""
+    image = bpy.data.images.get(field_image_name(name))
+    grid = plan.field_grid
+    if image is None or grid is None:
+        raise ValueError(f"the plan reads the {name} field but its image "
+                         f"{field_image_name(name)!r} is missing: build the scene with "
+                         "build.build_scene (or field_textures.ensure_field_images first)")
+    x, y = location
+    sx, sy = grid.texel_scale
+    texel = make_node("ShaderNodeMapping", f"{PREFIX}Field {name} Texel", (x, y),
+                      vector_type="POINT")
+    texel.inputs["Scale"].default_value = (sx, sy, 1.0)
+    texel.inputs["Location"].default_value = (0.5, 0.5, 0.0)
+    tree = texel.id_data
+    link(tree, position, texel.inputs["Vector"])
+    tex = make_node("ShaderNodeTexImage", f"{PREFIX}Field {name}", (x + 200, y),
+                    interpolation="Linear", extension="EXTEND")
+    tex.image = image
+    link(tree, texel.outputs["Vector"], tex.inputs["Vector"])
+    sep = make_node("ShaderNodeSeparateColor", f"{PREFIX}Field {name} Value", (x + 400, y))
+    link(tree, tex.outputs["Color"], sep.inputs[0])
+    return sep.outputs[0]
 
 
 # ---------------------------------------------------------------------------

@@ -70,13 +70,18 @@ class QualityChoice:
     samples: int
     seconds: float
     error: float
+    octaves: str = "full"
+    """The scene's ``image.octaves`` (the probe renders the material as built)."""
 
     def describe(self) -> str:
         cal = self.calibration
+        octaves = ("full octaves" if self.octaves == "full" else
+                   "octaves capped at the pixel footprint (means kept; the error is the "
+                   "capped picture's sampling noise)")
         return (f"probe {cal.probe_s:.1f} s (set-up {cal.setup_s:.2f} s, "
                 f"{cal.per_sample_s * 1e3:.1f} ms a sample, 1-sample error {cal.sigma1:.3f}); "
                 f"noise ∝ N^-{cal.alpha:.2f}; "
-                f"{self.samples} samples, adaptive sampling off, denoiser off, full octaves; "
+                f"{self.samples} samples, adaptive sampling off, denoiser off, {octaves}; "
                 f"predicted {self.seconds:.1f} s, error {self.error:.4f}")
 
 
@@ -91,4 +96,5 @@ def choose_samples(scene, max_error: float = 0.0, time_budget_s: float = 0.0, *,
     n = (samples_for_error(cal, max_error, option=error_option) if max_error > 0
          else samples_for_budget(cal, time_budget_s, option=budget_option))
     unbiased_settings(scene, n)
-    return QualityChoice(cal, n, cal.seconds(n), cal.error(n))
+    return QualityChoice(cal, n, cal.seconds(n), cal.error(n),
+                         str(scene.get("rtc_octaves", "full")))

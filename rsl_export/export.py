@@ -24,11 +24,14 @@ from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.scene import Scene, validate_scene
 from ..terrain_model.terrain import decimate as decimate_heightmap
 from ..terrain_model.terrain import load_terrain, plan_for
+from ..terrain_model.terrain_fields import compute_fields
+from ..terrain_model.tiff import write_tiff
 from .displacement import (HEIGHTS_SL, HEIGHTS_TIFF, displaced_terrain, heights_shader,
                            write_heights_tiff)
 from .effects import effect_files, render_effect_shaders
-from .modules import (AOV_LINEAR, MODULE_FILES, aov_mask_names, comment_text, layer_symbols,
-                      shader_parameters)
+from .effects import bake_cloud_texture, cloud_texture_files, cloud_textures, render_cloud_shaders
+from .modules import (AOV_LINEAR, MODULE_FILES, aov_mask_names, comment_text,
+                      field_texture_files, layer_symbols, shader_parameters)
 from .rib_writer import RIB_FILE, write_rib
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
 from .noise_bake import NOISE_MODES, bake_resolution, bake_textures, plan_noise_bake, texture_files
@@ -43,13 +46,16 @@ EXPORT_FILES = MODULE_FILES + (SKY_FILE, RIB_FILE)
 
 
 def export_files(fx, sky_image: bool = False, noise_textures: int = 0,
-                 displaced: bool = False) -> tuple:
+                 displaced: bool = False, fields=()) -> tuple:
     """The files an export writes for the effects plan ``fx``, in order (``sky_image``: a
     picture of the sky was given; ``noise_textures``: how many baked-noise textures;
-    ``displaced``: the terrain is a coarse mesh displaced by the heights)."""
+    ``displaced``: the terrain is a coarse mesh displaced by the heights; ``fields``: the
+    analysis fields the layers read, ``plan.fields``)."""
     return MODULE_FILES + (SKY_FILE,) + effect_files(fx) \
         + ((HEIGHTS_SL, HEIGHTS_TIFF) if displaced else ()) + ((SKY_TIFF,) if sky_image else ()) \
-        + tuple(texture_files(n)[0] for n in range(noise_textures)) + (RIB_FILE,)
+        + tuple(texture_files(n)[0] for n in range(noise_textures)) \
+        + tuple(field_texture_files(q)[0] for q in fields) + cloud_texture_files(fx) \
+        + (RIB_FILE,)
 
 #: Up to this many samples the RIB notes the decimation's RMS height error
 #: (``terrain.decimate`` re-interpolates the whole map in float64 to measure it).
@@ -115,11 +121,14 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
         with open(folder / HEIGHTS_SL, "w", encoding="ascii", newline="\n") as fh:
             fh.write(heights_shader(comment_text(scene.name), version))
     write_shader_modules(folder, plan, scene_name=scene.name, version=version, bake=bake)
+    for name, values in (compute_fields(heightmap, plan.fields).items() if plan.fields else ()):
+        write_tiff(folder / field_texture_files(name)[0], values)
     if bake is not None:
         for n, pixels in bake_textures(bake, heightmap):
             write_texture_tiff(folder / texture_files(n)[0], pixels)
     with open(folder / SKY_FILE, "w", encoding="ascii", newline="\n") as fh:
-        fh.write(sky_imager_sl(scene.name, version))
+        fh.write(sky_imager_sl(scene.name, version, clouds=fx.clouds is not None))
+    _write_clouds(folder, scene, fx, version)
     for name, text in render_effect_shaders(scene, fx, scene_name=scene.name, version=version,
                                             aov_masks=aov_mask_names(symbols)).items():
         with open(folder / name, "w", encoding="ascii", newline="\n") as fh:
@@ -136,8 +145,18 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
                   decimate=factor, decimation_note=note, effects=fx,
                   skymap=SKY_TEXTURE if sky_image is not None else "",
                   aovs=aov_names(plan) if aovs else (),
-                  textures=[texture_files(n) for n in range(bake.textures if bake else 0)],
+                  textures=[texture_files(n) for n in range(bake.textures if bake else 0)]
+                  + [field_texture_files(q) for q in plan.fields],
                   displaced=displaced)
+
+
+def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
+    """The clouds' light shader and baked coverage textures (nothing without clouds)."""
+    for name, text in render_cloud_shaders(fx, scene_name=scene.name, version=version).items():
+        with open(folder / name, "w", encoding="ascii", newline="\n") as fh:
+            fh.write(text)
+    for tex in cloud_textures(fx, scene.image.width, scene.image.height):
+        write_texture_tiff(folder / tex.tiff, bake_cloud_texture(fx.clouds, tex))
 
 
 def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
@@ -207,7 +226,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
                               "(rows, columns, 3) RGB image")
     displaced = displaced_terrain(scene, hm)
     names = export_files(fx, sky_image is not None, bake.textures if bake else 0,
-                         displaced is not None)
+                         displaced is not None, plan.fields)
     version = rtc_version()
     with atomic_folder(out_dir, overwrite, error=ExportError) as tmp:
         try:

@@ -28,11 +28,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..terrain_model.layers import FIELD_QUANTITIES
 from ..terrain_model.plan import LayerPlan, ScenePlan, TurbulencePlan
 from .identifiers import unique_identifiers
 from .numbers import format_float, format_int
 
 __all__ = ["SHADER_NAME", "MODULE_FILES", "ShaderParameter", "LayerSymbols", "layer_symbols",
+           "field_texture_files",
            "AOV_MASK_PREFIX", "AOV_LINEAR", "aov_mask_names",
            "shader_parameters", "render_modules", "comment_text"]
 
@@ -167,12 +169,23 @@ def _check_octave_table(tp: TurbulencePlan, what: str):
 
 def _turbulence_defines(prefix: str, tp: TurbulencePlan, what: str) -> list[str]:
     _check_octave_table(tp, what)
-    return [
+    out = [
         f"#define {prefix}_FREQ {_scalar_define(tp.frequency)}",
         f"#define {prefix}_AMP {_scalar_define(tp.amplitude)}",
         f"#define {prefix}_OCTAVES {format_int(tp.octaves)}",
         f"#define {prefix}_PERSISTENCE {_scalar_define(tp.persistence)}",
     ]
+    if tp.bias != 0.0:
+        out += ["/* the mean of the octaves a quality cap dropped, added to T */",
+                f"#define {prefix}_BIAS {_scalar_define(tp.bias)}"]
+    return out
+
+
+def _biased(call: str, prefix: str, tp: TurbulencePlan | None) -> str:
+    """``call`` plus the turbulence's :attr:`TurbulencePlan.bias` when it has one."""
+    if tp is None or tp.bias == 0.0:
+        return call
+    return f"{call} + {prefix}_BIAS"
 
 
 def _turbulence_call(point: str, prefix: str, offset_macro: str, baked: str | None = None) -> str:
@@ -227,7 +240,8 @@ def _shared_colour_turbulence(lp: LayerPlan) -> TurbulencePlan | None:
     for t in present[1:]:
         same = (t.octaves == first.octaves and np.array_equal(t.frequencies, first.frequencies)
                 and np.array_equal(t.amplitudes, first.amplitudes)
-                and _F32(t.persistence) == _F32(first.persistence))
+                and _F32(t.persistence) == _F32(first.persistence)
+                and _F32(t.bias) == _F32(first.bias))
         if not same:
             raise ValueError(f"layer {lp.name!r}: the three colour turbulences differ in f, a, n or p; "
                              "the export shares one set of colour-noise constants per layer")
@@ -235,7 +249,27 @@ def _shared_colour_turbulence(lp: LayerPlan) -> TurbulencePlan | None:
 
 
 _TERM_MACRO = {"min_height": "MIN_HEIGHT", "max_height": "MAX_HEIGHT",
-               "min_slope": "MIN_SLOPE", "max_slope": "MAX_SLOPE"}
+               "min_slope": "MIN_SLOPE", "max_slope": "MAX_SLOPE", "aspect": "ASPECT",
+               **{f"{b}_{q}": f"{b}_{q}".upper() for q in FIELD_QUANTITIES
+                  for b in ("min", "max")}}
+
+
+def field_texture_files(name: str) -> tuple:
+    """(tiff, texture) file names of the analysis field ``name`` (``terrain_fields``)."""
+    return f"rtc_field_{name}.tif", f"rtc_field_{name}.tex"
+
+
+def _term_x(term) -> str:
+    """The RSL variable a term compares (inside the mask function)."""
+    if term.quantity in ("height", "slope"):
+        return term.quantity
+    if term.quantity == "aspect":
+        return "x_" + term.kind
+    return "field_" + term.quantity
+
+
+def _scaled_noise(term) -> bool:
+    return term.quantity not in ("height", "slope")
 
 
 def _header(filename: str, role: str, scene_name: str, version: str) -> list[str]:
@@ -267,6 +301,8 @@ class _Features:
         self.plain_normal = any(lp.bump is None for lp in plan.layers)
         self.height = any(t.quantity == "height" for lp in plan.layers for t in lp.mask_terms)
         self.slope = any(t.quantity == "slope" for lp in plan.layers for t in lp.mask_terms)
+        self.fields = plan.fields
+        self.aspect = plan.uses_aspect
         self.crossover = any(lp.crossover is not None for lp in plan.layers)
         self.colour_noise = any(not lp.constant_colour for lp in plan.layers)
         self.turbulence = self.bump or self.crossover or self.colour_noise
@@ -318,10 +354,33 @@ def _setting_h(plan, symbols, head, bake=None) -> str:
             else:
                 out.append(f"#define {key}_LOWER {_scalar_define(term.lower)}")
                 out.append(f"#define {key}_UPPER {_scalar_define(term.upper)}")
+            if lp.crossover is not None and _scaled_noise(term):
+                out.append(f"#define {key}_NOISE_SCALE {_scalar_define(term.noise_scale)}")
+            if term.quantity == "aspect":
+                sin_c, cos_c = term.centre_sin_cos
+                out.append(f"/* aspect sector centred on {term.centre_deg:g} degrees (compass) */")
+                out.append(f"#define {key}_SIN {_scalar_define(sin_c)}")
+                out.append(f"#define {key}_COS {_scalar_define(cos_c)}")
         if lp.crossover is not None:
             out += _turbulence_defines(f"{m}_CROSS", lp.crossover, f"layer {lp.name!r} crossover noise")
             out.append(f"#define {m}_CROSS_OFFSET {_triple('vector', lp.crossover.offset)}")
         out += _baked_defines(bake, lp)
+    if plan.fields:
+        g2 = plan.field_grid
+        if g2 is None:
+            raise ValueError("the plan reads analysis fields but has no field_grid "
+                             "(compile it with terrain.plan_for)")
+        out += ["", "/* Analysis fields (terrain_fields): one texture each over the map's samples,",
+                " * cols x rows at cellx (east-west) x celly (north-south) metres; x0 = the west",
+                " * column's x, y1 = the north row's y; bilinear between the samples. */",
+                f"#define RTC_FIELD_COLS {format_int(g2.cols)}",
+                f"#define RTC_FIELD_ROWS {format_int(g2.rows)}",
+                f"#define RTC_FIELD_CELLX {_scalar_define(np.float32(g2.cell_x_m))}",
+                f"#define RTC_FIELD_CELLY {_scalar_define(np.float32(g2.cell_y_m))}",
+                f"#define RTC_FIELD_X0 {_scalar_define(np.float32(g2.x0))}",
+                f"#define RTC_FIELD_Y1 {_scalar_define(np.float32(g2.y1))}"]
+        for name in plan.fields:
+            out.append(f"#define RTC_FIELD_{name.upper()}_MAP \"{field_texture_files(name)[1]}\"")
     if bake is not None:
         out += ["", "/* Baked noise (noise_bake): the coarse octaves are textures over the map,",
                 " * x from RTC_MAP_X0 over RTC_MAP_WIDTH metres, y from RTC_MAP_Y1 (north edge)",
@@ -399,6 +458,7 @@ def _colour_h(plan, symbols, feat, head) -> str:
             continue
         m = sym.macro
         t1, t2, t3 = lp.colour_turbulence
+        t1_plan, t2_plan, t3_plan = t1, t2, t3
         params = ["color c1"]
         if t1 is not None:
             params.append("color c2")
@@ -411,10 +471,10 @@ def _colour_h(plan, symbols, feat, head) -> str:
                 f"color rtc_colour_{sym.ident}(point Psh; " + "; ".join(params) + ")",
                 "{"]
         if t1 is not None:
-            out.append(f"    float t1 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET1', _baked_prefix(feat, lp, 0))};")
+            out.append(f"    float t1 = {_biased(_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET1', _baked_prefix(feat, lp, 0)), m + '_COLOUR', t1_plan)};")
         if t2 is not None:
-            out.append(f"    float t2 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET2', _baked_prefix(feat, lp, 1))};")
-        out.append(f"    float t3 = {_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET3', _baked_prefix(feat, lp, 2))};")
+            out.append(f"    float t2 = {_biased(_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET2', _baked_prefix(feat, lp, 1)), m + '_COLOUR', t2_plan)};")
+        out.append(f"    float t3 = {_biased(_turbulence_call('Psh', m + '_COLOUR', m + '_COLOUR_OFFSET3', _baked_prefix(feat, lp, 2)), m + '_COLOUR', t3_plan)};")
         c12 = "mix(c1, c2, smoothstep(0, 1, t1))" if t1 is not None else "c1"
         c34 = "mix(c3, c4, smoothstep(0, 1, t2))" if t2 is not None else "c3"
         out += [f"    color c12 = {c12};",
@@ -465,14 +525,22 @@ def _bump_h(feat, head) -> str:
     return "\n".join(out)
 
 
+def _mask_inputs(lp: LayerPlan) -> list[str]:
+    """The float inputs of a layer's mask function, in order (height, slope, fields)."""
+    quantities = {t.quantity for t in lp.mask_terms}
+    names = [q for q in ("height", "slope") if q in quantities]
+    return names + ["field_" + q for q in FIELD_QUANTITIES if q in quantities]
+
+
 def _mask_params(lp: LayerPlan) -> list[str]:
     params = []
     if lp.crossover is not None:
         params.append("point Psh")
-    quantities = {t.quantity for t in lp.mask_terms}
-    floats = [q for q in ("height", "slope") if q in quantities]
+    floats = _mask_inputs(lp)
     if floats:
         params.append("float " + ", ".join(floats))
+    if any(t.quantity == "aspect" for t in lp.mask_terms):
+        params.append("normal Nsh")
     return params
 
 
@@ -480,9 +548,53 @@ def _mask_args(lp: LayerPlan) -> list[str]:
     args = []
     if lp.crossover is not None:
         args.append("Psh")
-    quantities = {t.quantity for t in lp.mask_terms}
-    args += [q for q in ("height", "slope") if q in quantities]
+    args += _mask_inputs(lp)
+    if any(t.quantity == "aspect" for t in lp.mask_terms):
+        args.append("Nsh")
     return args
+
+
+def _field_functions(feat) -> list[str]:
+    out = []
+    if feat.fields:
+        out += ["",
+                "/* An analysis field at the point: bilinear between the four samples around it",
+                " * (point lookups at the texel centres; row 0 = north), clamped to the map. */",
+                "float rtc_field(string map; point Psh)",
+                "{",
+                "    float c = clamp((xcomp(Psh) - RTC_FIELD_X0) / RTC_FIELD_CELLX, 0, RTC_FIELD_COLS - 1);",
+                "    float r = clamp((RTC_FIELD_Y1 - ycomp(Psh)) / RTC_FIELD_CELLY, 0, RTC_FIELD_ROWS - 1);",
+                "    float c0 = min(floor(c), RTC_FIELD_COLS - 2);",
+                "    float r0 = min(floor(r), RTC_FIELD_ROWS - 2);",
+                "    float fc = c - c0;",
+                "    float fr = r - r0;",
+                "    float s0 = (c0 + 0.5) / RTC_FIELD_COLS;",
+                "    float s1 = (c0 + 1.5) / RTC_FIELD_COLS;",
+                "    float t0 = (r0 + 0.5) / RTC_FIELD_ROWS;",
+                "    float t1 = (r0 + 1.5) / RTC_FIELD_ROWS;",
+                "    float v00 = float texture(map[0], s0, t0, s0, t0, s0, t0, s0, t0);",
+                "    float v01 = float texture(map[0], s1, t0, s1, t0, s1, t0, s1, t0);",
+                "    float v10 = float texture(map[0], s0, t1, s0, t1, s0, t1, s0, t1);",
+                "    float v11 = float texture(map[0], s1, t1, s1, t1, s1, t1, s1, t1);",
+                "    float top = v00 * (1 - fc) + v01 * fc;",
+                "    float bottom = v10 * (1 - fc) + v11 * fc;",
+                "    return top * (1 - fr) + bottom * fr;",
+                "}"]
+    if feat.aspect:
+        out += ["",
+                "/* Degrees (0..180) between the compass direction the slope faces and a sector's",
+                " * centre (sin, cos): atan2(|across|, along - 1e-9), across = nx cos - ny sin,",
+                " * along = nx sin + ny cos; flat ground faces nowhere (180 degrees from every",
+                " * centre). */",
+                "float rtc_aspect_distance(normal Nsh; float sinc; float cosc)",
+                "{",
+                "    normal n = normalize(Nsh);",
+                "    float across = xcomp(n) * cosc - ycomp(n) * sinc;",
+                "    float along = xcomp(n) * sinc + ycomp(n) * cosc;",
+                "    along = along - 1e-9;",
+                "    return degrees(atan(abs(across), along));",
+                "}"]
+    return out
 
 
 def _resolve_h(plan, symbols, feat, head) -> str:
@@ -495,6 +607,7 @@ def _resolve_h(plan, symbols, feat, head) -> str:
         out += ['#include "setting.h"']
         if feat.crossover:
             out.append('#include "turbulence.h"')
+        out += _field_functions(feat)
         if feat.slope:
             out += ["",
                     "/* Slope in degrees (Deviation 1): degrees(acos(clamp(|n_up|, 0, 1))) of the unbumped",
@@ -523,10 +636,16 @@ def _resolve_h(plan, symbols, feat, head) -> str:
             for term in lp.mask_terms:
                 key = f"{m}_{_TERM_MACRO[term.kind]}"
                 var = "m_" + term.kind
+                x = _term_x(term)
+                if term.quantity == "aspect":
+                    out.append(f"    float {x} = rtc_aspect_distance(Nsh, {key}_SIN, {key}_COS);")
+                trn = rn
+                if rn and _scaled_noise(term):
+                    trn = f" + rn * {key}_NOISE_SCALE"
                 if term.hard:
-                    expr = f"step({key}_EDGE{rn}, {term.quantity})"
+                    expr = f"step({key}_EDGE{trn}, {x})"
                 else:
-                    expr = f"smoothstep({key}_LOWER{rn}, {key}_UPPER{rn}, {term.quantity})"
+                    expr = f"smoothstep({key}_LOWER{trn}, {key}_UPPER{trn}, {x})"
                 if not term.rising:
                     expr = f"1 - {expr}"
                 out.append(f"    float {var} = {expr};")
@@ -553,6 +672,10 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
         out.append("    float height = zcomp(Psh);")
     if feat.slope:
         out.append("    float slope = rtc_slope_degrees(ntransform(\"shader\", N));")
+    for name in feat.fields:
+        out.append(f"    float field_{name} = rtc_field(RTC_FIELD_{name.upper()}_MAP, Psh);")
+    if feat.aspect:
+        out.append("    normal Nsh = ntransform(\"shader\", N);")
     if feat.bump:
         out.append("    normal Nup = faceforward(normalize(Ng), I);")
     if feat.plain_normal:

@@ -47,6 +47,7 @@ from ..terrain_model.scene import Scene
 from ..terrain_model.terrain import sun_direction
 from .displacement import HEIGHTS_TEXTURE, HEIGHTS_TIFF
 from .effects import ambient_for_sky, atmosphere_request, water_polygon
+from .effects import cloud_make_texture_requests, cloud_textures, sun_light_request
 from .modules import AOV_LINEAR, SHADER_NAME, ShaderParameter, comment_text
 from .numbers import format_float, format_float_array, format_int
 from .world import (SHADOW_DEPTH, SHADOW_MAP, SHADOW_RESOLUTION, make_texture_request, sky_request,
@@ -657,6 +658,12 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
 
     for tif, tex in textures:
         w(f"MakeTexture {rib_string(tif)} {rib_string(tex)} \"clamp\" \"clamp\" \"gaussian\" 1 1\n")
+    clouds = cloud_textures(effects, im.width, im.height) if effects is not None else ()
+    if clouds:
+        w("# the cloud layer's coverage, baked from the model's Cycles noise (near: the sun-shadow\n")
+        w("# footprint, far: the whole layer), for the rtc_sun light and the rtc_sky imager\n")
+        for line in cloud_make_texture_requests(clouds):
+            w(line + "\n")
     if skymap:
         w("# the picture of Cycles' world (lat-long) as a texture for the rtc_sky imager\n")
         w(make_texture_request() + "\n")
@@ -679,7 +686,9 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
         w(f"  Display {rib_string('+' + name + '.exr')} \"exr\" {rib_string(name)} "
           "\"quantize\" [0 0 0 0] \"string exrpixeltype\" [\"float\"]\n")
     w("  # the world behind the terrain (Cycles' world as the camera sees it) and sRGB\n")
-    w(f"  {sky_request(scene, effects, cam_matrix, im.width, im.height, skymap=skymap)}\n")
+    imager = sky_request(scene, effects, cam_matrix, im.width, im.height, skymap=skymap,
+                         cloud_textures=clouds)
+    w(f"  {imager}\n")
     w(f"  # horizontal FOV {format_float(cam.fov_deg)} deg -> RenderMan fov across the smaller "
       f"image side\n")
     w(f"  Projection \"perspective\" \"fov\" [{format_float(fov)}]\n")
@@ -696,11 +705,16 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
       f"{format_float(scene.sun.elevation_deg)} deg; intensity = strength "
       f"{format_float(scene.sun.strength)} / pi\n")
     light = "shadowdistant" if shadows else "distantlight"
-    w(f"    LightSource \"{light}\" 2 \"intensity\" [{format_float(scene.sun.strength / math.pi)}] "
-      f"\"lightcolor\" {_array(sun_rgb)} \"from\" {_array(sun_dir)} \"to\" [0 0 0]")
-    if shadows:
-        w(f" \"string shadowname\" [{rib_string(SHADOW_MAP)}] \"float samples\" [16]")
-    w("\n")
+    if clouds:
+        w("    # the sun with the clouds' shadows (rtc_sun.sl: shadowdistant + the cloud term)\n")
+        w("    " + sun_light_request(effects, clouds, scene.sun.strength / math.pi, sun_rgb, sun_dir,
+                                  SHADOW_MAP if shadows else None) + "\n")
+    else:
+        w(f"    LightSource \"{light}\" 2 \"intensity\" [{format_float(scene.sun.strength / math.pi)}] "
+          f"\"lightcolor\" {_array(sun_rgb)} \"from\" {_array(sun_dir)} \"to\" [0 0 0]")
+        if shadows:
+            w(f" \"string shadowname\" [{rib_string(SHADOW_MAP)}] \"float samples\" [16]")
+        w("\n")
     for line in (atmosphere_request(effects) if effects is not None else []):
         w("  " + line + "\n")
     w("    AttributeBegin\n")

@@ -12,6 +12,10 @@
   radiance. Then it applies the sRGB transfer function exactly, so the 8-bit
   image holds what Cycles' "Standard" view transform writes (``Exposure 1 1``:
   the imager runs after exposure, before quantization).
+* **Clouds** (only with ``[effects.clouds]``): the imager also crosses each
+  pixel's ray with the cloud layer and mixes the lit cloud in by its opacity —
+  behind the surfaces when the camera is below the layer, in front of them when
+  above (the layer is above all the terrain, so that is exact).
 * **Sun shadows** → a first frame renders the terrain's depth from the sun
   (orthographic, ``Hider "hidden" "depthfilter" "midpoint"``, so a lit
   surface never shadows itself and no bias is needed) into ``rtc_sun.z``;
@@ -27,7 +31,8 @@ import math
 
 import numpy as np
 
-from .effects import sky_colour
+from .effects import (CLOUD_FUNCTIONS_SL, CLOUD_PARAMETER_DECLARATIONS, cloud_parameters,
+                      cloud_view_lookup_sl, sky_colour)
 from ..terrain_model.tiff import write_tiff
 from .modules import comment_text
 from .numbers import format_float
@@ -46,6 +51,8 @@ SHADOW_DEPTH = "rtc_sun.z"
 SHADOW_MAP = "rtc_sun.shad"
 #: Texels of the sun's depth map along its longer side.
 SHADOW_RESOLUTION = 2048
+#: The camera's near clip (metres), as ``rib_writer.CLIP_NEAR_M`` and Blender's clip_start.
+CLIP_NEAR_M = 0.01
 #: Colour sky in haze: the background is all haze this far below the horizon (z of the unit
 #: view direction), as node_groups.effects.HORIZON_BAND.
 HORIZON_BAND = 0.03
@@ -55,9 +62,9 @@ def _num(x) -> str:
     return format_float(np.float32(x))
 
 
-def sky_imager_sl(scene_name: str, version: str) -> str:
-    """The text of ``rtc_sky.sl``."""
-    return "\n".join([
+def sky_imager_sl(scene_name: str, version: str, clouds: bool = False) -> str:
+    """The text of ``rtc_sky.sl`` (``clouds``: with the cloud layer, :func:`_cloud_imager_sl`)."""
+    lines = [
         f"/* {SKY_FILE} -- the world behind the terrain, and the display transform.",
         f" * Written by RTC Terrain {comment_text(version)} for the scene \"{comment_text(scene_name)}\".",
         " * Compile with Aqsis 1.8:  aqsl rtc_sky.sl  (see docs/aqsis.md).",
@@ -79,6 +86,7 @@ def sky_imager_sl(scene_name: str, version: str) -> str:
         "    return srgb_e;",
         "}",
         "",
+        *(CLOUD_FUNCTIONS_SL if clouds else ()),
         f"imager {SKY_SHADER}(",
         "    color sky = color (0, 0, 0);",
         "    string skymap = \"\";",
@@ -89,7 +97,7 @@ def sky_imager_sl(scene_name: str, version: str) -> str:
         "    vector right = vector (1, 0, 0);",
         "    vector up = vector (0, 0, 1);",
         "    float width = 1;",
-        "    float height = 1)",
+        "    float height = 1" + (_CLOUD_IMAGER_PARAMS if clouds else "") + ")",
         "{",
         "    float sx = 2 * (xcomp(P) + 0.5) / width - 1;",
         "    float sy = 1 - 2 * (ycomp(P) + 0.5) / height;",
@@ -106,6 +114,7 @@ def sky_imager_sl(scene_name: str, version: str) -> str:
         "        world = mix(world, haze, smoothstep(0, band, -zcomp(d)));",
         "    }",
         "    color lin = Ci + (1 - alpha) * world;",
+        *(_cloud_imager_sl() if clouds else []),
         "    float r_lin = comp(lin, 0);",
         "    float g_lin = comp(lin, 1);",
         "    float b_lin = comp(lin, 2);",
@@ -117,11 +126,14 @@ def sky_imager_sl(scene_name: str, version: str) -> str:
         "    Ci = color (r_out, g_out, b_out);",
         "    Oi = 1;",
         "    alpha = 1;",
-        "}", ""])
+        "}", ""]
+    return "\n".join(lines)
 
 
-def sky_request(scene, fx, camera_matrix, width: int, height: int, *, skymap: str = "") -> str:
-    """The RIB ``Imager`` line for the scene's camera (Blender camera-to-world ``camera_matrix``)."""
+def sky_request(scene, fx, camera_matrix, width: int, height: int, *, skymap: str = "",
+                cloud_textures=()) -> str:
+    """The RIB ``Imager`` line for the scene's camera (Blender camera-to-world ``camera_matrix``);
+    ``cloud_textures`` (``effects.cloud_textures``) adds the cloud layer's parameters."""
     m = np.asarray(camera_matrix, dtype=np.float64)
     tan_x = math.tan(math.radians(scene.camera.fov_deg) / 2.0)
     tan_y = tan_x * height / width
@@ -144,7 +156,76 @@ def sky_request(scene, fx, camera_matrix, width: int, height: int, *, skymap: st
               f'"vector forward" {arr(forward)}', f'"vector right" {arr(right)}',
               f'"vector up" {arr(up)}', f'"float width" [{int(width)}]',
               f'"float height" [{int(height)}]']
+    if cloud_textures and fx is not None and fx.clouds is not None:
+        parts += _cloud_request(fx, m[:3, 3], cloud_textures)
     return " ".join(parts)
+
+
+# --------------------------------------------------------------------------
+# The cloud layer in the imager (issue 18)
+# --------------------------------------------------------------------------
+
+#: The imager's cloud parameters: the shared ones (``effects.CLOUD_PARAMETER_DECLARATIONS``),
+#: the camera's position (world metres, as floats: no space transform), the lit cloud's
+#: radiance and the camera's near clip (a layer nearer than that is not seen, as in Cycles).
+_CLOUD_IMAGER_PARAMS = "".join(";\n    " + d for d in CLOUD_PARAMETER_DECLARATIONS + (
+    "float eye_x = 0", "float eye_y = 0", "float eye_z = 0", "color cloud = color (1, 1, 1)",
+    "float clip = 0.01"))
+
+
+def _cloud_imager_sl() -> list:
+    """The imager's cloud term: the pixel's ray (and its four corner rays, for the texture
+    filter) crosses the layer at eye + (altitude − eye_z)/v_z · v; there the layer's opacity o
+    (baked alpha × fade × opacity). Seen from below (camera under the layer) the clouds are
+    behind everything the surfaces show: the world behind them becomes mix(world, cloud, o);
+    seen from above they are in front of everything: the whole pixel mixes towards the
+    cloud. Rays along the layer, away from it or meeting it nearer than ``clip`` see none."""
+    corners = []
+    lines = ["    if (view_map != \"\") {",
+             "        float hgt = altitude - eye_z;",
+             "        vector vc = forward + sx * right + sy * up;",
+             "        float vz = zcomp(vc);",
+             "        float kc = 0;",
+             "        if (vz * hgt > 0) {",
+             "            kc = hgt / vz;",
+             "        }",
+             "        if (kc * length(vc) > clip) {",
+             "            float px = 1 / width;",
+             "            float py = 1 / height;"]
+    for k, (dx, dy) in enumerate(((-1, 1), (1, 1), (-1, -1), (1, -1))):
+        sxe = f"sx {'-' if dx < 0 else '+'} px"
+        sye = f"sy {'-' if dy < 0 else '+'} py"
+        lines += [f"            vector v{k} = forward + ({sxe}) * right + ({sye}) * up;",
+                  f"            float z{k} = zcomp(v{k});",
+                  "            if (hgt > 0) {",
+                  f"                z{k} = max(z{k}, 0.25 * vz);",
+                  "            } else {",
+                  f"                z{k} = min(z{k}, 0.25 * vz);",
+                  "            }",
+                  f"            float x{k} = eye_x + hgt / z{k} * xcomp(v{k});",
+                  f"            float y{k} = eye_y + hgt / z{k} * ycomp(v{k});"]
+        corners.append((f"x{k}", f"y{k}"))
+    lines += ["            float xc = eye_x + kc * xcomp(vc);",
+              "            float yc = eye_y + kc * ycomp(vc);",
+              *cloud_view_lookup_sl("            ", "xc", "yc", "cover", corners),
+              "            float o = opacity * cover;",
+              "            if (hgt > 0) {",
+              "                lin = Ci + (1 - alpha) * mix(world, cloud, o);",
+              "            } else {",
+              "                lin = mix(lin, cloud, o);",
+              "            }",
+              "        }",
+              "    }"]
+    return lines
+
+
+def _cloud_request(fx, eye, textures) -> list:
+    c = fx.clouds
+    rgb = " ".join(_num(v) for v in c.radiance)
+    return cloud_parameters(fx, textures) + [
+        f'"float eye_x" [{_num(eye[0])}]', f'"float eye_y" [{_num(eye[1])}]',
+        f'"float eye_z" [{_num(eye[2])}]', f'"color cloud" [{rgb}]',
+        f'"float clip" [{_num(CLIP_NEAR_M)}]']
 
 
 @dataclasses.dataclass(frozen=True)

@@ -35,7 +35,10 @@ from ..terrain_model.colour import srgb_to_linear
 from ..terrain_model.layers import iter_preorder
 from ..terrain_model.plan import plan_scene
 from ..terrain_model.preview import CoverageCache, coverage_overlay
-from ..terrain_model.reference import grid_points_normals, mask_term, turbulence
+from ..terrain_model.heightmap import Heightmap
+from ..terrain_model.reference import aspect_distance, grid_points_normals, mask_term, turbulence
+from ..terrain_model.terrain_fields import compute_fields
+from ..node_groups.field_textures import field_image_name
 from .convert import props_to_root
 
 log = logging.getLogger(__name__)
@@ -113,6 +116,8 @@ def _terrain_cache(obj) -> dict:
         "masks": {},
         "terms": {},
         "noise": {},
+        "fields": {},
+        "grid": (z, dx, dy),
         "colours": np.empty((rows * cols, 4), np.float32),
     }
     _state["terrain"] = entry
@@ -137,7 +142,38 @@ def _noise_key(tp):
 
 
 def _term_key(term):
-    return (term.kind, term.quantity, float(term.lower), float(term.upper), bool(term.rising))
+    return (term.kind, term.quantity, float(term.lower), float(term.upper), bool(term.rising),
+            float(term.noise_scale), term.centre_deg)
+
+
+def _field_values(entry, name: str) -> np.ndarray:
+    """An analysis field on the preview's vertices (rows·cols,): the built scene's own image
+    (``field_textures``: what the render reads) when it matches the mesh's grid, else
+    computed from the mesh's heights (deposition 0: the mesh does not know the erosion)."""
+    def make():
+        z, dx, dy = entry["grid"]
+        img = bpy.data.images.get(field_image_name(name))
+        if img is not None and tuple(img.size) == (z.shape[1], z.shape[0]):
+            px = np.empty(img.size[0] * img.size[1] * img.channels, np.float32)
+            img.pixels.foreach_get(px)
+            grid = px.reshape(z.shape[0], z.shape[1], img.channels)[::-1, :, 0]  # row 0 = north
+            return np.ascontiguousarray(grid, np.float32).reshape(-1)
+        hm = Heightmap(z, dx, "preview", "mesh", cell_size_y_m=dy)
+        return compute_fields(hm, (name,))[name].reshape(-1)
+    return _memo(entry["fields"], name, make, limit=8)
+
+
+def _term_x(entry, term) -> np.ndarray:
+    """The quantity a term compares on the preview's vertices (``reference.term_values``)."""
+    cache = entry["cache"]
+    if term.quantity == "height":
+        return cache.heights
+    if term.quantity == "slope":
+        return cache.slopes
+    if term.quantity == "aspect":
+        return _memo(entry["fields"], ("aspect", term.centre_deg),
+                     lambda: aspect_distance(term, cache.normals), limit=8)
+    return _field_values(entry, term.quantity)
 
 
 def _memo(table: dict, key, make, limit=64):
@@ -154,6 +190,8 @@ def _saturation(term, lo: float, hi: float):
     """(x below which the factor's smoothstep is 0, x from which it is 1) for every crossover
     noise value in [lo, hi], with a margin for float32 rounding of the noisy edges."""
     upper = term.lower if term.hard else max(term.upper, term.lower)
+    scale = float(term.noise_scale)
+    lo, hi = min(lo * scale, hi * scale), max(lo * scale, hi * scale)
     margin = 1e-4 * max(1.0, abs(term.lower), abs(upper), abs(lo), abs(hi))
     return term.lower + lo - margin, upper + hi + margin
 
@@ -172,7 +210,7 @@ def _crossover_where_needed(entry, lp):
     lo, hi = float(np.sum(np.minimum(a, 0.0))), float(np.sum(np.maximum(a, 0.0)))
     need = None
     for term in lp.mask_terms:
-        x = cache.heights if term.quantity == "height" else cache.slopes
+        x = _term_x(entry, term)
         below, above = _saturation(term, lo, hi)
         open_ = (x >= below) & (x < above)
         need = open_ if need is None else need | open_
@@ -199,6 +237,8 @@ def _term_factor(term, x, rn):
     if not term.rising:
         full = (np.float32(1.0) - full).astype(np.float32)
     if idx.size:
+        if term.noise_scale != 1.0:
+            values = (values * term.noise_scale).astype(np.float32)
         full[idx] = mask_term(term, x[idx], values)
     return full
 
@@ -207,7 +247,6 @@ def _layer_mask(entry, lp):
     """The layer's own mask M_L, as ``CoverageCache.layer_mask`` computes it (same
     terms, same order, so bit for bit the same), with each limit's factor memoised:
     moving one limit re-runs only that limit's smoothstep."""
-    cache = entry["cache"]
     noise = _noise_key(lp.crossover)
     terms = tuple(_term_key(t) for t in lp.mask_terms)
 
@@ -215,7 +254,7 @@ def _layer_mask(entry, lp):
         rn = _crossover_where_needed(entry, lp)
         m = None
         for term, tkey in zip(lp.mask_terms, terms):
-            x = cache.heights if term.quantity == "height" else cache.slopes
+            x = _term_x(entry, term)
             f = _memo(entry["terms"], (tkey, noise), lambda: _term_factor(term, x, rn))
             m = f if m is None else (m * f).astype(np.float32)
         return m

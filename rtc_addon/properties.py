@@ -134,6 +134,13 @@ class RTC_BumpSettings(PropertyGroup):
                          default=1.0, min=1e-9, soft_max=10.0, precision=3)
 
 
+#: The analysis limits' sidebar facts: label, unit, soft range, default max (``terrain_fields``).
+FIELD_LIMITS = {"flow": ("Flow", "log10 of the cells drained", 0.0, 6.0, 0.0),
+                "curvature": ("Curvature", "1/m, convex positive", -1.0, 1.0, 0.0),
+                "exposure": ("Exposure", "sky-view factor 0..1", 0.0, 1.0, 1.0),
+                "deposition": ("Deposition", "metres laid down by erosion", 0.0, 10.0, 0.0)}
+
+
 class RTC_ConditionSettings(PropertyGroup):
     """Where a layer shows (spec §4.3). A switched-off limit is a factor of 1."""
 
@@ -170,6 +177,43 @@ class RTC_ConditionSettings(PropertyGroup):
                                       description="Break the crossover band's edge up with turbulence",
                                       default=False, update=_preview_update)
     crossover_noise: PointerProperty(type=RTC_NoiseSettings, name="Crossover Noise")
+    # terrain-analysis limits (terrain_fields): min/max/crossover of each field, and aspect
+    for _q, (_label, _unit, _lo, _hi, _default_max) in FIELD_LIMITS.items():
+        __annotations__[f"use_min_{_q}"] = BoolProperty(name=f"Min {_label}", default=False,
+                                                        update=_preview_update)
+        __annotations__[f"min_{_q}"] = FloatProperty(
+            name=f"Min {_label}", description=f"Least {_label.lower()} the layer shows at ({_unit})",
+            default=0.0, soft_min=_lo, soft_max=_hi, precision=4, update=_preview_update)
+        __annotations__[f"use_max_{_q}"] = BoolProperty(name=f"Max {_label}", default=False,
+                                                        update=_preview_update)
+        __annotations__[f"max_{_q}"] = FloatProperty(
+            name=f"Max {_label}",
+            description=f"Greatest {_label.lower()} the layer shows at ({_unit})",
+            default=_default_max, soft_min=_lo, soft_max=_hi, precision=4, update=_preview_update)
+        __annotations__[f"crossover_{_q}"] = FloatProperty(
+            name=f"Crossover {_label}",
+            description=f"Width of the soft band at a {_label.lower()} limit ({_unit}; 0 = hard "
+                        "edge); crossover noise moves the edges by about one such width",
+            default=0.0, min=0.0, soft_max=max(abs(_lo), abs(_hi)), precision=4,
+            update=_preview_update)
+    del _q, _label, _unit, _lo, _hi, _default_max
+    use_aspect: BoolProperty(name="Aspect",
+                             description="Only slopes facing the compass sector From → To "
+                                         "(clockwise; flat ground faces nowhere)",
+                             default=False, update=_preview_update)
+    min_aspect: FloatProperty(name="From", description="Start of the sector, compass degrees "
+                                                       "(0 = north, 90 = east)",
+                              default=0.0, min=0.0, max=360.0, precision=1,
+                              update=_preview_update)
+    max_aspect: FloatProperty(name="To", description="End of the sector, clockwise from From "
+                                                     "(315 → 45 faces north)",
+                              default=360.0, min=0.0, max=360.0, precision=1,
+                              update=_preview_update)
+    crossover_aspect: FloatProperty(name="Crossover Aspect",
+                                    description="Width of the soft band inside the sector's "
+                                                "edges, degrees (0 = hard edge)",
+                                    default=0.0, min=0.0, max=180.0, precision=1,
+                                    update=_preview_update)
 
 
 class RTC_LayerItem(PropertyGroup):
@@ -253,7 +297,7 @@ def params_attr(kind: str) -> str:
 
 _KIND_LABELS = {"subdivide_displace": "Subdivide & Displace", "perlin": "Perlin",
                 "ridged_perlin": "Ridged Perlin", "multi_perlin": "Multi Perlin",
-                "ridged_multi_perlin": "Ridged Multi Perlin"}
+                "ridged_multi_perlin": "Ridged Multi Perlin", "stratovolcano": "Stratovolcano"}
 
 _gen_ann = {
     "kind": EnumProperty(name="Generator", items=_enum(KINDS, _KIND_LABELS),
@@ -450,6 +494,13 @@ class RTC_ImageSettings(PropertyGroup):
                                  description="Render the most samples that fit in this many "
                                  "seconds, predicted by a short probe (0 = use Samples)",
                                  default=0.0, min=0.0, soft_max=600.0, precision=1)
+    octaves: EnumProperty(name="Octaves",
+                          items=[("full", "Full", "Every noise octave"),
+                                 ("footprint", "Footprint",
+                                  "Per layer, drop the colour and bump octaves finer than a "
+                                  "pixel at the nearest terrain; a dropped colour octave keeps "
+                                  "its mean, so only detail goes")],
+                          default="full")
 
 
 class RTC_SkySettings(PropertyGroup):
@@ -495,10 +546,52 @@ class RTC_WaterSettings(PropertyGroup):
                                   default=0.5, min=1e-9, soft_max=10.0, precision=3)
 
 
+class RTC_CloudSettings(PropertyGroup):
+    """``[effects.clouds]`` (``scene.CloudsSpec``): a cloud layer casting shadows."""
+
+    enabled: BoolProperty(name="Clouds", default=False)
+    altitude_m: FloatProperty(name="Altitude", description="Height of the cloud layer above "
+                              "the terrain's lowest point, metres (not below its top)",
+                              default=500.0, min=1e-6, soft_max=5000.0, precision=1)
+    coverage: FloatProperty(name="Coverage", description="Fraction of the sky covered "
+                            "(0 = clear, 1 = overcast)", default=0.5, min=0.0, max=1.0,
+                            precision=3)
+    density: FloatProperty(name="Density", description="Optical thickness of a fully covered "
+                           "point: it lets exp(-density) of the sunlight through (0 = invisible)",
+                           default=3.0, min=0.0, soft_max=10.0, precision=3)
+    softness: FloatProperty(name="Softness", description="Width of the clouds' soft edge "
+                            "(0 = hard, 1 = all soft)", default=0.3, min=0.0, max=1.0,
+                            precision=3)
+    feature_size_m: FloatProperty(name="Feature Size", description="Size of the largest cloud "
+                                  "features, metres", default=400.0, min=1e-6, soft_max=5000.0,
+                                  precision=1)
+    seed: IntProperty(name="Seed", description="Another seed, another cloud pattern",
+                      default=0, min=0, max=2**31 - 1)
+    wind_offset_m: FloatVectorProperty(name="Wind Offset", description="Metres the pattern is "
+                                       "moved by (east, north)", size=2, default=(0.0, 0.0),
+                                       precision=1, subtype="XYZ")
+    wind_m_per_frame: FloatVectorProperty(name="Wind per Frame", description="Metres added to "
+                                          "the offset per frame by rtc farm --frames "
+                                          "(east, north)", size=2, default=(0.0, 0.0),
+                                          precision=2, subtype="XYZ")
+    colour: FloatVectorProperty(name="Colour", description="Albedo of the clouds",
+                                default=(1.0, 1.0, 1.0), **_COLOUR)
+    method: EnumProperty(name="Method",
+                         items=[("plane", "Plane", "A transparent plane at the altitude: cheap "
+                                 "(Cycles and RenderMan)"),
+                                ("volume", "Volume", "A slab of scattering volume above the "
+                                 "altitude (Cycles; slower; RenderMan draws the plane)")],
+                         default="plane")
+    thickness_m: FloatProperty(name="Thickness (m)", description="The volume's thickness, "
+                               "metres (0 = a quarter of the feature size)",
+                               default=0.0, min=0.0, soft_max=1000.0, precision=1)
+
+
 class RTC_EffectsSettings(PropertyGroup):
     sky: PointerProperty(type=RTC_SkySettings)
     haze: PointerProperty(type=RTC_HazeSettings)
     water: PointerProperty(type=RTC_WaterSettings)
+    clouds: PointerProperty(type=RTC_CloudSettings)
 
 
 # --------------------------------------------------------------------------
@@ -564,6 +657,12 @@ class RTC_SceneSettings(PropertyGroup):
                                        "Cycles' own noise: Aqsis shows the Blender picture"),
                                       ("procedural", "Procedural", "Aqsis's noise() only, as the "
                                        "thesis: the same statistics, another pattern")])
+    maps_dir: StringProperty(name="Maps Folder", description="Folder for Export Maps: height, "
+                             "flow, curvature, aspect, exposure EXRs and the layer weights "
+                             "(// = the .blend's folder; ~/RTC Terrain until it is saved)",
+                             subtype="DIR_PATH", default="//maps/", options=_BLEND_RELATIVE)
+    maps_overwrite: BoolProperty(name="Overwrite", description="Replace existing map files",
+                                 default=False)
     coverage_preview: BoolProperty(name="Coverage Preview", options={"HIDDEN"}, default=False,
                                    description="The selected layer's coverage is shown")
     coverage_restore: StringProperty(options={"HIDDEN"}, default="",
@@ -591,6 +690,7 @@ classes = (
     RTC_SkySettings,
     RTC_HazeSettings,
     RTC_WaterSettings,
+    RTC_CloudSettings,
     RTC_EffectsSettings,
     RTC_SceneSettings,
 )

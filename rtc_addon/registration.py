@@ -17,12 +17,14 @@ import bpy
 
 from . import (import_menu, operators_render, operators_terrain, operators_tree, presets,
                preview_overlay, properties, ui_lists, ui_panels)
+from . import operators_maps
 
 classes = (
     *properties.classes,
     *operators_tree.classes,
     *operators_terrain.classes,
     *operators_render.classes,
+    *operators_maps.classes,
     *presets.classes,
     *ui_lists.classes,
     *ui_panels.classes,

@@ -3,7 +3,7 @@
 Panels, top to bottom: Scene (file load/save), Terrain (import, generate,
 mesh), Layers (the tree), Selected Layer with Colours, Bump and Conditions
 sub-panels, Camera, Sun, Ambient, Effects, Render (image settings, Build,
-Render, Export RSL/RIB). ``draw`` only reads data and uses module functions
+Render, Export RSL/RIB, Export Maps). ``draw`` only reads data and uses module functions
 (no panel methods), so a test can call it with a recording layout.
 """
 
@@ -381,6 +381,44 @@ class RTC_PT_layer_conditions(_LayerSubPanel, bpy.types.Panel):
                         depress=bool(props.coverage_preview))
 
 
+class RTC_PT_layer_analysis(_RTCPanel, bpy.types.Panel):
+    """Conditions by the terrain's analysis fields (``terrain_fields``) and aspect."""
+
+    bl_label = "Terrain Analysis"
+    bl_idname = "RTC_PT_layer_analysis"
+    bl_parent_id = "RTC_PT_layer_conditions"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return _active_layer(context) is not None
+
+    def draw(self, context):
+        from .properties import FIELD_LIMITS
+
+        if _props(context).active_layer_index == 0:
+            self.layout.label(text="The base layer covers everywhere", icon="INFO")
+            return
+        c = _active_layer(context).conditions
+        layout = _split(self.layout)
+        for q, (label, unit, *_rest) in FIELD_LIMITS.items():
+            layout.label(text=f"{label}, {unit}")
+            col = layout.column(align=True)
+            _toggle_value(col, c, f"use_min_{q}", f"min_{q}", "Min")
+            _toggle_value(col, c, f"use_max_{q}", f"max_{q}", "Max")
+            sub = col.row(align=True)
+            sub.active = getattr(c, f"use_min_{q}") or getattr(c, f"use_max_{q}")
+            sub.prop(c, f"crossover_{q}", text="Crossover")
+        layout.label(text="Aspect, compass degrees")
+        col = layout.column(align=True)
+        col.prop(c, "use_aspect", text="Facing")
+        sub = col.column(align=True)
+        sub.active = c.use_aspect
+        sub.prop(c, "min_aspect")
+        sub.prop(c, "max_aspect")
+        sub.prop(c, "crossover_aspect", text="Crossover")
+
+
 class RTC_PT_camera(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Camera"
     bl_idname = "RTC_PT_camera"
@@ -464,6 +502,40 @@ class RTC_PT_effects(_SceneSectionPanel, bpy.types.Panel):
         sub.prop(e.water, "wave_frequency")
 
 
+class RTC_PT_effects_clouds(_SceneSectionPanel, bpy.types.Panel):
+    """Effects › Clouds: ``[effects.clouds]`` (docs/effects.md "Clouds")."""
+
+    bl_label = "Clouds"
+    bl_idname = "RTC_PT_effects_clouds"
+    bl_parent_id = "RTC_PT_effects"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw_header(self, context):
+        self.layout.prop(_props(context).effects.clouds, "enabled", text="")
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        c = _props(context).effects.clouds
+        layout.active = c.enabled
+        col = layout.column(align=True)
+        col.prop(c, "altitude_m")
+        col.prop(c, "coverage")
+        col.prop(c, "density")
+        col.prop(c, "softness")
+        col = layout.column(align=True)
+        col.prop(c, "feature_size_m")
+        col.prop(c, "seed")
+        layout.prop(c, "colour")
+        col = layout.column(align=True)
+        col.prop(c, "wind_offset_m")
+        col.prop(c, "wind_m_per_frame")
+        col = layout.column(align=True)
+        col.prop(c, "method")
+        sub = col.row()
+        sub.active = c.method == "volume"
+        sub.prop(c, "thickness_m")
+
+
 class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
     bl_label = "Render"
     bl_idname = "RTC_PT_render"
@@ -486,6 +558,7 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
         sub = layout.column()
         sub.active = not targeted
         sub.prop(im, "denoise")
+        layout.prop(im, "octaves")
         col = layout.column(align=True, heading="Quality")
         col.prop(im, "max_error")
         col.prop(im, "time_budget_s")
@@ -511,6 +584,11 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
         box.operator("rtc.export_rsl", text="Export and Render" if props.export_render
                      else "Export RSL/RIB", icon="EXPORT")
 
+        box = layout.box()
+        box.prop(props, "maps_dir")
+        box.prop(props, "maps_overwrite")
+        box.operator("rtc.export_maps", text="Export Maps", icon="IMAGE_DATA")
+
 
 classes = (
     RTC_PT_scene,
@@ -526,9 +604,11 @@ classes = (
     RTC_PT_layer_colours,
     RTC_PT_layer_bump,
     RTC_PT_layer_conditions,
+    RTC_PT_layer_analysis,
     RTC_PT_camera,
     RTC_PT_sun,
     RTC_PT_ambient,
     RTC_PT_effects,
+    RTC_PT_effects_clouds,
     RTC_PT_render,
 )

@@ -1,7 +1,7 @@
 """Terragen Classic's terrain generators, in vectorised numpy (no bpy).
 
 Five kinds (``../shared/specs/rtc-model.md`` §2), all built on the
-Cycles-exact signed Perlin noise of :mod:`.noise` (§3):
+Cycles-exact signed Perlin noise of :mod:`.noise` (§3), and a shaped one:
 
 ``subdivide_displace``
     Diamond-square midpoint displacement on a (2^k+1)² grid that covers the
@@ -15,6 +15,12 @@ Cycles-exact signed Perlin noise of :mod:`.noise` (§3):
 ``ridged_multi_perlin``
     Musgrave's ridged multifractal ("Texturing & Modeling"):
     signal = (offset − |n|)², weight = clamp(signal_prev·gain, 0, 1).
+``stratovolcano`` (not Terragen's)
+    One concave cone in the middle of the map, (1 − ρ)^concavity, ρ the
+    distance from the centre over the cone radius (so the flanks steepen
+    towards the top), a bowl-shaped summit crater, radial gullies
+    (cos(k·θ) sharpened, meandering and of varying depth through noise) and
+    fBm on the flanks; see :func:`_stratovolcano`.
 
 with aᵢ = roughnessⁱ, fᵢ = lacunarityⁱ / feature_size_m, n the signed noise
 ``snoise3`` in ≈[−1, 1].
@@ -71,7 +77,8 @@ __all__ = [
     "param_defaults",
 ]
 
-KINDS = ("subdivide_displace", "perlin", "ridged_perlin", "multi_perlin", "ridged_multi_perlin")
+KINDS = ("subdivide_displace", "perlin", "ridged_perlin", "multi_perlin", "ridged_multi_perlin",
+         "stratovolcano")
 
 #: Allowed map sizes (samples per side), as in ``scene.validate``.
 MIN_SIZE = 2
@@ -153,6 +160,39 @@ GENERATOR_PARAMS: dict[str, dict[str, tuple]] = {
         "gain": (2.0, 0.0, 8.0,
                  "Weight of the previous octave's signal on the next: "
                  "weight = clamp(signal·gain, 0, 1) (unitless)"),
+    },
+    "stratovolcano": {
+        "radius_m": (0.0, 0.0, 1.0e6,
+                     "Radius of the cone's foot, metres; 0 = auto: 0.45 × the map's "
+                     "shorter side"),
+        "concavity": (2.2, 1.0, 6.0,
+                      "Profile exponent: height ∝ (1 − r/radius)^concavity (1 = a straight "
+                      "cone; higher = a broad foot and a steep summit)"),
+        "crater_radius": (0.1, 0.0, 0.5,
+                          "Radius of the summit crater's rim as a fraction of the cone's "
+                          "radius (0 = no crater)"),
+        "crater_depth": (0.06, 0.0, 1.0,
+                         "Depth of the crater below its rim as a fraction of the cone's "
+                         "height"),
+        "gullies": (28, 0, 256,
+                    "Number of radial gullies around the cone (integer; 0 = none)"),
+        "gully_depth": (0.025, 0.0, 0.5,
+                        "Deepest cut of a gully (at mid-flank) as a fraction of the cone's "
+                        "height"),
+        "irregularity": (0.5, 0.0, 1.0,
+                         "How much noise bends the gullies, varies their depth and breaks "
+                         "the cone's round outline (0 = perfectly regular)"),
+        "flank_noise": (0.03, 0.0, 0.5,
+                        "Amplitude of the fBm on the cone and the plain around it, a "
+                        "fraction of the cone's height"),
+        "feature_size_m": (0.0, 0.0, 1.0e6,
+                           "Wavelength of the flank noise's first octave, metres; 0 = auto: "
+                           "0.3 × the cone's radius (at least 4 cells)"),
+        "octaves": (5, 1, 16,
+                    "Number of flank-noise octaves (integer); octaves finer than 2 cells "
+                    "are left out (with the auto feature size the 5th is about 2 cells)"),
+        "roughness": _ROUGHNESS,
+        "lacunarity": _LACUNARITY,
     },
 }
 
@@ -538,6 +578,131 @@ def _diamond_square(cols, rows, seed, roughness):
 
 
 # --------------------------------------------------------------------------
+# Stratovolcano
+# --------------------------------------------------------------------------
+
+#: Seed-offset indices of the stratovolcano's helper noises (the fBm uses 0, 1, ...).
+_VOLCANO_MEANDER, _VOLCANO_GULLY_DEPTH, _VOLCANO_OUTLINE = 1000, 1001, 1002
+#: Helper-noise wavelengths as fractions of the cone's radius.
+_MEANDER_WAVE, _GULLY_DEPTH_WAVE, _OUTLINE_WAVE = 0.35, 0.6, 1.2
+#: Largest change of the cone's radius by the outline noise at irregularity 1 (fraction).
+_OUTLINE_AMP = 0.15
+#: Exponent that sharpens a gully's cos(k·θ) profile into a narrow channel.
+_GULLY_SHARPNESS = 3.0
+#: Exponent of the crater's bowl: rim − depth·(1 − q^4), q = ρ / crater radius (flat floor).
+_CRATER_BOWL = 4
+
+
+def _aux_noise(seed, index, wavelength, xw, yw):
+    """Signed noise (float64, (len(yw), len(xw))) at world positions, one octave."""
+    f = 1.0 / wavelength
+    ox, oy, oz = _octave_offsets(seed, index)
+    return _snoise3_grid((xw * f + ox).astype(_F32), (yw * f + oy).astype(_F32),
+                         _F32(oz)).astype(np.float64)
+
+
+def _unit_power_real(ux, uy, k):
+    """Re((ux + i·uy)^k) by binary powering (+ − × only: bit-reproducible)."""
+    pr, pim = np.ones_like(ux), np.zeros_like(ux)
+    br, bi = ux, uy
+    while k:
+        if k & 1:
+            pr, pim = pr * br - pim * bi, pr * bi + pim * br
+        k >>= 1
+        if k:
+            br, bi = br * br - bi * bi, 2.0 * br * bi
+    return pr
+
+
+def _stratovolcano(cols, rows, seed, p, cell):
+    """Raw float32 field of the stratovolcano kind, shape (rows, cols); 1 = the cone's apex.
+
+    With ρ = r / radius (r the distance from the map's centre, the radius
+    varied by ±15 %·irregularity by a noise of 1.2 radii so the foot is not a
+    circle):
+
+    - cone: (1 − ρ)^concavity for ρ < 1, else 0 (a flat plain); its slope
+      concavity·(1 − ρ)^(concavity−1) grows towards the top;
+    - crater (ρ < crater_radius = ρc): rim − crater_depth·(1 − (ρ/ρc)⁴), rim
+      the cone's height at ρc: a flat floor, steep inner walls, a sharp rim;
+    - gullies: minus gully_depth · 4t(1 − t) · ((1 + cos kθ')/2)³ · v, with
+      t = (ρ − ρc)/(1 − ρc) clamped to 0..1 (none at the rim and the foot,
+      deepest at mid-flank), θ' the azimuth turned by up to
+      irregularity·π/k by a noise of 0.35 radii (the gullies meander) and
+      v = clamp(1 + irregularity·n, 0, 2) a noise of 0.6 radii (some gullies
+      are deeper than others). The azimuth is never computed: cos kθ' is
+      Re(e^k), e the unit vector from the centre turned by (1, δ)/|(1, δ)|;
+    - flank noise: flank_noise · Σ aᵢ·n(P·fᵢ + oᵢ) / Σ aᵢ (the perlin kind's
+      fBm, same octaves, seeds and Nyquist rule).
+
+    Helper-noise wavelengths are at least 4 cells. Everything is + − × ÷
+    and √ (and the noise): the field is bit-identical on every platform.
+    """
+    ex, ey = (cols - 1) * cell, (rows - 1) * cell
+    radius = p["radius_m"] or 0.45 * min(ex, ey)
+    feature = p["feature_size_m"] or max(0.3 * radius, 4.0 * cell)
+    _, freqs, amps, notes = _plan_octaves("stratovolcano", dict(p, feature_size_m=feature),
+                                          cols, rows, cell)
+    offsets = [_octave_offsets(seed, i) for i in range(len(freqs))]
+    amp_sum = math.fsum(amps)
+
+    def wave(fraction):
+        return max(fraction * radius, 4.0 * cell)
+
+    conc, irr = p["concavity"], p["irregularity"]
+    rc, depth = p["crater_radius"], p["crater_depth"]
+    k, g_depth, noise_amp = p["gullies"], p["gully_depth"], p["flank_noise"]
+    rim = _pow01(np.array([1.0 - rc]), conc)[0]
+    xw = np.arange(cols, dtype=np.float64) * cell
+    yw = np.arange(rows, dtype=np.float64) * cell
+    dx = (xw - 0.5 * ex)[None, :]
+    xs = [(xw * f + o[0]).astype(_F32) for f, o in zip(freqs, offsets)]
+    out = np.empty((rows, cols), dtype=_F32)
+    step = max(1, _CHUNK_SAMPLES // cols)
+    for r0 in range(0, rows, step):
+        r1 = min(rows, r0 + step)
+        y = yw[r0:r1]
+        dy = (y - 0.5 * ey)[:, None]
+        r = np.sqrt(dx * dx + dy * dy)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            rho = np.minimum(r / radius, 4.0)
+        if irr > 0.0:
+            rho = rho * (1.0 + _OUTLINE_AMP * irr
+                         * _aux_noise(seed, _VOLCANO_OUTLINE, wave(_OUTLINE_WAVE), xw, y))
+        h = _pow01(np.clip(1.0 - rho, 0.0, 1.0), conc)
+        if rc > 0.0:
+            q = _pow01(np.minimum(rho / rc, 1.0), float(_CRATER_BOWL))
+            h = np.where(rho < rc, rim - depth * (1.0 - q), h)
+        if k > 0 and g_depth > 0.0:
+            t = np.clip((rho - rc) / (1.0 - rc), 0.0, 1.0)
+            env = 4.0 * t * (1.0 - t)
+            inv_r = 1.0 / np.maximum(r, 1e-300)
+            ux, uy = dx * inv_r, dy * inv_r
+            if irr > 0.0:
+                delta = (irr * math.pi / k) * _aux_noise(seed, _VOLCANO_MEANDER,
+                                                         wave(_MEANDER_WAVE), xw, y)
+                norm = 1.0 / np.sqrt(1.0 + delta * delta)
+                ux, uy = (ux - uy * delta) * norm, (ux * delta + uy) * norm
+            c = _unit_power_real(ux, uy, k)
+            shape = _pow01(np.clip(0.5 * (1.0 + c), 0.0, 1.0), _GULLY_SHARPNESS)
+            cut = g_depth * env * shape
+            if irr > 0.0:
+                cut = cut * np.clip(1.0 + irr * _aux_noise(seed, _VOLCANO_GULLY_DEPTH,
+                                                           wave(_GULLY_DEPTH_WAVE), xw, y),
+                                    0.0, 2.0)
+            h = h - cut
+        if noise_amp > 0.0:
+            fbm = np.zeros_like(h)
+            for i, (f, o) in enumerate(zip(freqs, offsets)):
+                ys = (y * f + o[1]).astype(_F32)
+                fbm += amps[i] * _snoise3_grid(xs[i], ys, _F32(o[2])).astype(np.float64)
+            h = h + (noise_amp / amp_sum) * fbm
+        out[r0:r1] = h
+    resolved = dict(p, radius_m=radius, feature_size_m=feature)
+    return out, resolved, notes
+
+
+# --------------------------------------------------------------------------
 # Public API
 # --------------------------------------------------------------------------
 
@@ -605,6 +770,8 @@ def generate(kind: str, width: int, height: int, seed: int, *, relief_m: float =
     if kind == "subdivide_displace":
         raw = _diamond_square(w, h, s, p["roughness"])
         resolved, notes = p, []
+    elif kind == "stratovolcano":
+        raw, resolved, notes = _stratovolcano(w, h, s, p, cell)
     else:
         raw, resolved, notes = _noise_field(kind, w, h, s, p, cell)
     heights = _rescale(raw, relief)

@@ -55,6 +55,9 @@ class Heightmap:
         North-south spacing (between rows) in metres (> 0); None = square cells
         (``cell_size_m``). Geographic grids (SRTM, a GeoTIFF in degrees) have
         narrower east-west cells away from the equator.
+    deposition_m : np.ndarray or None
+        float32, same shape as ``heights``: metres laid down by erosion (≥ 0), set
+        on an eroded map (``terrain.eroded``); None when not eroded.
     """
 
     heights: np.ndarray
@@ -65,6 +68,7 @@ class Heightmap:
     notes: list[str] = field(default_factory=list)
     decimation: Decimation | None = None
     cell_size_y_m: float | None = None
+    deposition_m: np.ndarray | None = None
 
     def __post_init__(self):
         self.heights = np.ascontiguousarray(self.heights, dtype=np.float32)

@@ -20,6 +20,11 @@ from typing import Iterator
 from .errors import FieldError
 
 HEIGHT_UNITS = ("metres", "ratio", "above_water")
+#: Terrain-analysis fields a layer can be placed by, and their units (``terrain_fields``).
+FIELD_UNITS = {"flow": "log10 of the cells drained (0 on ridges)",
+               "curvature": "1/m, convex positive", "exposure": "sky-view factor 0..1",
+               "deposition": "metres laid down by erosion"}
+FIELD_QUANTITIES = tuple(FIELD_UNITS)
 #: Units of the water level (``effects.water.level_unit``): a level cannot be above itself.
 LEVEL_UNITS = ("metres", "ratio")
 
@@ -80,9 +85,40 @@ class Conditions:
     crossover_slope: float = 0.0
     use_crossover_noise: bool = False
     crossover_noise: NoiseParams = field(default_factory=lambda: NoiseParams(0.8, 0.7, 4, 0.5))
+    # Terrain-analysis limits (``terrain_fields``; beyond the thesis): min/max and a crossover
+    # width in the field's unit (:data:`FIELD_UNITS`), exactly like height.
+    use_min_flow: bool = False
+    min_flow: float = 0.0
+    use_max_flow: bool = False
+    max_flow: float = 0.0
+    crossover_flow: float = 0.0
+    use_min_curvature: bool = False
+    min_curvature: float = 0.0
+    use_max_curvature: bool = False
+    max_curvature: float = 0.0
+    crossover_curvature: float = 0.0
+    use_min_exposure: bool = False
+    min_exposure: float = 0.0
+    use_max_exposure: bool = False
+    max_exposure: float = 1.0
+    crossover_exposure: float = 0.0
+    use_min_deposition: bool = False
+    min_deposition: float = 0.0
+    use_max_deposition: bool = False
+    max_deposition: float = 0.0
+    crossover_deposition: float = 0.0
+    # Aspect: the compass sector from min_aspect clockwise to max_aspect (degrees, 0 = north,
+    # 90 = east; 315..45 faces north), crossover_aspect degrees wide inside its edges.
+    use_aspect: bool = False
+    min_aspect: float = 0.0
+    max_aspect: float = 360.0
+    crossover_aspect: float = 0.0
 
     def any_limit(self) -> bool:
-        return self.use_min_height or self.use_max_height or self.use_min_slope or self.use_max_slope
+        return (self.use_min_height or self.use_max_height or self.use_min_slope
+                or self.use_max_slope or self.use_aspect
+                or any(getattr(self, f"use_{b}_{q}") for q in FIELD_QUANTITIES
+                       for b in ("min", "max")))
 
 
 def _grey():

@@ -17,7 +17,7 @@ import numpy as np
 
 from .colour import srgb_to_linear
 from .errors import FieldError
-from .layers import Layer, NoiseParams, iter_preorder
+from .layers import FIELD_QUANTITIES, Layer, NoiseParams, iter_preorder
 from .noise import hash3_u32
 
 _F32 = np.float32
@@ -58,6 +58,9 @@ class TurbulencePlan:
     offset: np.ndarray
     persistence: np.float32 = _F32(0.5)
     warnings: tuple = ()
+    bias: np.float32 = _F32(0.0)
+    """Added to T: the mean of the octaves a quality cap dropped (Σ μ·a_i with μ =
+    :data:`MEAN_ABS_NOISE`), so that a cap removes only detail, not brightness; 0 uncapped."""
 
     @property
     def frequency(self) -> np.float32:
@@ -73,8 +76,8 @@ class TurbulencePlan:
 
     @property
     def upper_bound(self) -> float:
-        """Largest value T can take (Σ a_i, as |snoise3| ≤ 1)."""
-        return float(np.sum(self.amplitudes, dtype=np.float64))
+        """Largest value T can take (Σ a_i + bias, as |snoise3| ≤ 1)."""
+        return float(np.sum(self.amplitudes, dtype=np.float64)) + float(self.bias)
 
 
 def octave_table(noise: NoiseParams, frequency_scale: float = 1.0, amplitude_scale: float = 1.0,
@@ -112,40 +115,69 @@ def octave_table(noise: NoiseParams, frequency_scale: float = 1.0, amplitude_sca
     return np.array(freqs, _F32), np.array(amps, _F32), tuple(warnings)
 
 
+#: E|snoise3| of ``noise.snoise3`` (= Cycles' signed Perlin noise), measured over 6·10⁶
+#: random points: 0.2163 (± 0.0001 between samples of 2·10⁶; standard deviation 0.153).
+MEAN_ABS_NOISE = 0.2163
+
+
 def plan_turbulence(noise: NoiseParams, offset, frequency_scale=1.0, amplitude_scale=1.0,
                     max_coordinate_m=1.0e4, max_octaves=None,
-                    warnings: list | None = None) -> TurbulencePlan | None:
+                    warnings: list | None = None, keep_mean: bool = True
+                    ) -> TurbulencePlan | None:
     """A :class:`TurbulencePlan`, or None when T is identically 0.
 
-    Dropped-octave warnings are also appended to ``warnings`` when given (they
-    matter most when every octave was dropped and no plan is returned).
+    ``max_octaves`` (a quality cap, ≥ 1) keeps the first octaves; with ``keep_mean``
+    the dropped ones are replaced by their mean (:attr:`TurbulencePlan.bias`), so the
+    cap removes only detail. Dropped-octave warnings are also appended to ``warnings``
+    when given (they matter most when every octave was dropped and no plan is returned).
     """
-    f, a, w = octave_table(noise, frequency_scale, amplitude_scale, max_coordinate_m, max_octaves)
+    f, a, w = octave_table(noise, frequency_scale, amplitude_scale, max_coordinate_m)
+    bias = _F32(0.0)
+    if max_octaves is not None:
+        k = max(1, int(max_octaves))
+        if keep_mean and f.shape[0] > k:
+            bias = _F32(MEAN_ABS_NOISE * float(np.sum(a[k:], dtype=np.float64)))
+        if k <= f.shape[0]:
+            w = ()                 # what float32 could not resolve lies beyond the cap anyway
+        f, a = f[:k], a[:k]
     if warnings is not None:
         warnings.extend(w)
     if f.shape[0] == 0:
         return None
-    return TurbulencePlan(f, a, np.asarray(offset, _F32), _F32(noise.persistence), w)
+    return TurbulencePlan(f, a, np.asarray(offset, _F32), _F32(noise.persistence), w, bias)
 
 
 @dataclass(frozen=True)
 class MaskTerm:
-    """One limit: ``smoothstep(lower + rn, upper + rn, x)`` if rising, else 1 − that.
+    """One limit: ``smoothstep(lower + s·rn, upper + s·rn, x)`` if rising, else 1 − that.
 
-    ``quantity`` is "height" (metres above the lowest point) or "slope" (degrees).
+    ``quantity`` is "height" (metres above the lowest point), "slope" (degrees), one of
+    ``layers.FIELD_QUANTITIES`` (the field's value at the point, ``terrain_fields``) or
+    "aspect": x is then the angle in degrees (0..180) between the compass direction the
+    slope faces and ``centre_deg`` (180 on flat ground, which faces nowhere).
     ``lower``/``upper`` are float32; ``lower == upper`` means a hard step
-    (x ≥ lower + rn), never a division by zero.
+    (x ≥ lower + s·rn), never a division by zero. ``noise_scale`` s is 1 for height and
+    slope (the thesis: rn in the limit's own unit) and the crossover width for the
+    analysis limits (rn ≈ 1 moves their edges by about one crossover).
     """
 
-    kind: str       # min_height | max_height | min_slope | max_slope
-    quantity: str   # height | slope
+    kind: str       # min_height | max_height | min_slope | max_slope | min_<field> | … | aspect
+    quantity: str   # height | slope | <field> | aspect
     lower: np.float32
     upper: np.float32
     rising: bool
+    noise_scale: np.float32 = _F32(1.0)
+    centre_deg: float | None = None
 
     @property
     def hard(self) -> bool:
         return bool(self.upper <= self.lower)
+
+    @property
+    def centre_sin_cos(self) -> tuple:
+        """float32 (sin, cos) of ``centre_deg`` (aspect terms)."""
+        c = np.radians(float(self.centre_deg or 0.0))
+        return _F32(np.sin(c)), _F32(np.cos(c))
 
 
 @dataclass(frozen=True)
@@ -196,6 +228,19 @@ class ScenePlan:
     warnings: tuple = ()
     water_level_m: float = 0.0
     """Metres above the lowest point that ``"above_water"`` heights are measured from."""
+    field_grid: object = None
+    """The sample grid the analysis fields are looked up on (``terrain_fields.FieldGrid``),
+    set by ``terrain.plan_for`` when :attr:`fields` is not empty."""
+
+    @property
+    def fields(self) -> tuple:
+        """The analysis fields some layer's limits read, in ``FIELD_QUANTITIES`` order."""
+        used = {t.quantity for lp in self.layers for t in lp.mask_terms}
+        return tuple(q for q in FIELD_QUANTITIES if q in used)
+
+    @property
+    def uses_aspect(self) -> bool:
+        return any(t.quantity == "aspect" for lp in self.layers for t in lp.mask_terms)
 
 
 def _hardened(lower: float, upper: float, noise_bound: float):
@@ -251,13 +296,35 @@ def _mask_terms(layer: Layer, height_range_m: float, noise_bound: float,
     if c.use_max_slope:
         lo, hi = _hardened(c.max_slope - cs, c.max_slope, noise_bound)
         terms.append(MaskTerm("max_slope", "slope", lo, hi, False))
+    for q in FIELD_QUANTITIES:
+        cross = float(getattr(c, f"crossover_{q}"))
+        scale = _F32(cross)
+        bound = noise_bound * cross
+        if getattr(c, f"use_min_{q}"):
+            v = float(getattr(c, f"min_{q}"))
+            lo, hi = _hardened(v, v + cross, bound)
+            terms.append(MaskTerm(f"min_{q}", q, lo, hi, True, scale))
+        if getattr(c, f"use_max_{q}"):
+            v = float(getattr(c, f"max_{q}"))
+            lo, hi = _hardened(v - cross, v, bound)
+            terms.append(MaskTerm(f"max_{q}", q, lo, hi, False, scale))
+    if c.use_aspect:
+        width = (float(c.max_aspect) - float(c.min_aspect)) % 360.0
+        if width == 0.0:
+            width = 360.0          # the whole circle (every sloping point)
+        half = width / 2.0
+        cross = min(float(c.crossover_aspect), half)
+        centre = (float(c.min_aspect) + half) % 360.0
+        lo, hi = _hardened(half - cross, half, noise_bound * cross)
+        terms.append(MaskTerm("aspect", "aspect", lo, hi, False, _F32(cross), centre))
     return tuple(terms)
 
 
 def plan_layer(layer: Layer, index: int, depth: int, parent: int, height_range_m: float,
                max_coordinate_m: float, max_colour_octaves=None, max_bump_octaves=None,
                is_root: bool = False, water_level_m: float = 0.0) -> LayerPlan:
-    """Compile one layer (see :func:`plan_scene`)."""
+    """Compile one layer (see :func:`plan_scene`). The bump's dropped octaves need no mean:
+    a constant does not move the bumped normal."""
     colours = srgb_to_linear(np.asarray(layer.colours, dtype=np.float64)).astype(_F32)
     seed = int(layer.noise_seed)
     coord = max_coordinate_m + OFFSET_RANGE_M / 2
@@ -279,7 +346,7 @@ def plan_layer(layer: Layer, index: int, depth: int, parent: int, height_range_m
         bt = plan_turbulence(b.noise, layer_noise_offset(seed, SLOT_BUMP),
                              frequency_scale=b.mimic, amplitude_scale=b.bumpiness,
                              max_coordinate_m=coord, max_octaves=max_bump_octaves,
-                             warnings=warnings)
+                             warnings=warnings, keep_mean=False)
         if bt is not None:
             bump = BumpPlan(bt, _F32(b.size_m))
 
@@ -299,10 +366,20 @@ def plan_layer(layer: Layer, index: int, depth: int, parent: int, height_range_m
                      enabled=True, warnings=tuple(dict.fromkeys(warnings)))
 
 
+def _lower_cap(a, b):
+    if a is None:
+        return b
+    return a if b is None else min(int(a), int(b))
+
+
 def plan_scene(root: Layer, height_range_m: float, max_coordinate_m: float = 1.0e4,
                max_colour_octaves=None, max_bump_octaves=None,
-               water_level_m: float = 0.0) -> ScenePlan:
+               water_level_m: float = 0.0, octave_caps=None) -> ScenePlan:
     """Compile the enabled layers of a tree, in pre-order (spec §4.4).
+
+    Quality caps: ``max_colour_octaves``/``max_bump_octaves`` for every layer, and
+    ``octave_caps(layer) -> (colour cap, bump cap)`` (None = no cap) per layer; the
+    lower of the two holds. A capped colour turbulence keeps the mean of what it drops.
 
     A disabled layer is left out together with its whole subtree.
     ``height_range_m`` converts ratio conditions to metres (0 for a flat map:
@@ -320,8 +397,12 @@ def plan_scene(root: Layer, height_range_m: float, max_coordinate_m: float = 1.0
             skipped.add(entry.index)
             continue
         parent = index_map.get(entry.parent, -1)
+        colour_cap, bump_cap = max_colour_octaves, max_bump_octaves
+        if octave_caps is not None:
+            own = octave_caps(entry.layer)
+            colour_cap, bump_cap = (_lower_cap(colour_cap, own[0]), _lower_cap(bump_cap, own[1]))
         lp = plan_layer(entry.layer, len(plans), entry.depth, parent, height_range_m,
-                        max_coordinate_m, max_colour_octaves, max_bump_octaves,
+                        max_coordinate_m, colour_cap, bump_cap,
                         is_root=entry.index == 0, water_level_m=water_level_m)
         index_map[entry.index] = lp.index
         plans.append(lp)

@@ -1,4 +1,5 @@
-"""A dependency-free 8-bit RGB PNG writer (zlib + struct), written atomically."""
+"""A dependency-free PNG writer (zlib + struct), written atomically: 8-bit RGB
+(:func:`encode_png`) and 16-bit grey (:func:`encode_png_grey16`)."""
 
 from __future__ import annotations
 
@@ -31,3 +32,29 @@ def encode_png(rgb: np.ndarray) -> bytes:
 def write_png(path, rgb: np.ndarray, overwrite: bool = True) -> pathlib.Path:
     """Write uint8 RGB to ``path`` atomically (:mod:`.atomic`: never half-written)."""
     return write_bytes(path, encode_png(rgb), overwrite=overwrite)
+
+
+def encode_png_grey16(grey: np.ndarray, level: int = 6) -> bytes:
+    """uint16 (rows, cols) → 16-bit greyscale PNG bytes (row 0 = the top; each row
+    "Up"-filtered, which smooth maps compress well with)."""
+    grey = np.asarray(grey)
+    if grey.ndim != 2 or grey.dtype != np.uint16 or min(grey.shape) < 1:
+        raise ValueError(f"expected (rows, cols) uint16, got {grey.shape} {grey.dtype}")
+    rows, cols = grey.shape
+    raw = np.ascontiguousarray(grey, dtype=">u2").view(np.uint8).reshape(rows, cols * 2)
+    up = raw.copy()
+    up[1:] -= raw[:-1]                                  # filter 2 (Up), bytes mod 256
+    filtered = np.concatenate([np.full((rows, 1), 2, np.uint8), up], axis=1)
+
+    def chunk(tag, data):
+        return (struct.pack(">I", len(data)) + tag + data
+                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
+
+    header = struct.pack(">IIBBBBB", cols, rows, 16, 0, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
+            + chunk(b"IDAT", zlib.compress(filtered.tobytes(), level)) + chunk(b"IEND", b""))
+
+
+def write_png_grey16(path, grey: np.ndarray, overwrite: bool = True) -> pathlib.Path:
+    """Write uint16 grey to ``path`` atomically (:mod:`.atomic`: never half-written)."""
+    return write_bytes(path, encode_png_grey16(grey), overwrite=overwrite)

@@ -8,7 +8,7 @@ import numpy as np
 from .colour import linear_to_srgb
 from .plan import ScenePlan
 from .reference import (LightingSetup, effective_masks, evaluate, mask_term, slope_degrees,
-                        turbulence)
+                        term_values, turbulence)
 
 PREVIEW_RED = np.array([230, 30, 30], np.float32)
 PREVIEW_ORANGE = np.array([255, 150, 20], np.float32)
@@ -35,11 +35,13 @@ class CoverageCache:
     evaluated once per parameter set. ``points``/``normals``: float32 (..., 3).
     """
 
-    def __init__(self, points, normals, max_entries: int = 16):
+    def __init__(self, points, normals, max_entries: int = 16, fields=None):
         self.points = np.asarray(points, np.float32)
         self.normals = np.asarray(normals, np.float32)
         self.heights = self.points[..., 2]
         self.slopes = slope_degrees(self.normals)
+        self.fields = fields
+        """``{name: values at the points}`` for analysis limits (``terrain_fields``)."""
         self._noise: dict = {}
         self.max_entries = max_entries
 
@@ -61,8 +63,10 @@ class CoverageCache:
         rn = self.crossover_noise(lp.crossover)
         m = None
         for term in lp.mask_terms:
-            x = self.heights if term.quantity == "height" else self.slopes
-            f = mask_term(term, x, rn)
+            x = term_values(term, self.heights, self.slopes, self.normals, self.fields)
+            trn = rn if rn is None or term.noise_scale == 1.0 else \
+                (rn * term.noise_scale).astype(np.float32)
+            f = mask_term(term, x, trn)
             m = f if m is None else (m * f).astype(np.float32)
         return m
 
@@ -78,12 +82,13 @@ class CoverageCache:
         return eff
 
 
-def effective_mask_of(plan: ScenePlan, layer_index: int, points, normals) -> np.ndarray:
+def effective_mask_of(plan: ScenePlan, layer_index: int, points, normals,
+                      fields=None) -> np.ndarray:
     """The effective mask (own × ancestors) of one plan layer, float32 (rows, cols).
 
     Only that layer's ancestors are evaluated (what a live preview needs).
     """
-    return CoverageCache(points, normals).effective_mask(plan, layer_index)
+    return CoverageCache(points, normals, fields=fields).effective_mask(plan, layer_index)
 
 
 def coverage_overlay(shade: np.ndarray, eff: np.ndarray, opacity: float = 0.65) -> np.ndarray:
@@ -97,19 +102,20 @@ def coverage_overlay(shade: np.ndarray, eff: np.ndarray, opacity: float = 0.65) 
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
-def coverage_preview(plan: ScenePlan, layer_index: int, points, normals, sun_direction) -> np.ndarray:
+def coverage_preview(plan: ScenePlan, layer_index: int, points, normals, sun_direction,
+                     fields=None) -> np.ndarray:
     """The selected layer's coverage on the shaded terrain, uint8 (rows, cols, 3)."""
-    eff = effective_mask_of(plan, layer_index, points, normals)
+    eff = effective_mask_of(plan, layer_index, points, normals, fields)
     return coverage_overlay(hillshade(normals, sun_direction), eff)
 
 
 def reference_render(plan: ScenePlan, points, normals, light: LightingSetup,
-                     shadow_floor: float = 0.0) -> np.ndarray:
+                     shadow_floor: float = 0.0, fields=None) -> np.ndarray:
     """Top-down image of the lit, tree-resolved colour (sRGB uint8 (rows, cols, 3)).
 
     Local illumination only (no cast shadows), like the thesis's RSL shaders.
     """
-    result = evaluate(plan, points, normals, light, only_visible=True)
+    result = evaluate(plan, points, normals, light, only_visible=True, fields=fields)
     rgb = linear_to_srgb(np.maximum(result.lit, shadow_floor))
     return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
 

@@ -53,7 +53,8 @@ from .layers import Layer, NoiseParams, iter_preorder
 from .plan import octave_table
 
 __all__ = ["FRONT_PATH", "QualityPick", "load_front", "front_is_current", "candidates", "pick", "apply_pick",
-           "cap_root", "footprint_capped_root", "kept_octaves", "pixel_footprint_m",
+           "cap_root", "footprint_capped_root", "footprint_caps", "scene_octave_caps",
+           "kept_octaves", "pixel_footprint_m",
            "nearest_visible_distance", "camera_rays", "footprint_for", "ADAPTIVE_THRESHOLD"]
 
 #: Where the benchmark suite writes the measured front.
@@ -184,8 +185,27 @@ def kept_octaves(noise: NoiseParams, footprint_m: float, frequency_scale: float 
     return max(1, min(n, coarse))
 
 
+def footprint_caps(footprint_m: float):
+    """``plan_scene(octave_caps=…)`` for the footprint cap: per layer (colour, bump) octaves
+    not finer than ``footprint_m`` (:func:`kept_octaves`). Through the plan a dropped colour
+    octave keeps its mean (``TurbulencePlan.bias``), so the cap removes only detail."""
+    def caps(layer: Layer):
+        return (kept_octaves(layer.colour_noise, footprint_m),
+                kept_octaves(layer.bump.noise, footprint_m, layer.bump.mimic))
+    return caps
+
+
+def scene_octave_caps(scene, heightmap: Heightmap):
+    """The ``plan_scene`` caps ``scene.image.octaves`` asks for: None ("full"), or
+    :func:`footprint_caps` at the footprint of the scene's nearest visible terrain."""
+    if getattr(scene.image, "octaves", "full") != "footprint":
+        return None
+    return footprint_caps(footprint_for(scene, heightmap)["footprint_m"])
+
+
 def footprint_capped_root(root: Layer, footprint_m: float) -> Layer:
-    """A copy of the tree with each layer's colour and bump octaves finer than the footprint dropped."""
+    """A copy of the tree with each layer's colour and bump octaves finer than the footprint
+    dropped — *with* their means (the biased cap; :func:`footprint_caps` keeps them)."""
     out = root.copy()
     for entry in iter_preorder(out):
         layer = entry.layer
@@ -309,9 +329,10 @@ def apply_pick(scene, choice: QualityPick, heightmap: Heightmap | None = None,
                width_px: int | None = None):
     """A copy of ``scene`` with the pick's samples, sampling, denoise, decimation and octaves.
 
-    ``"footprint"`` needs the scene's (undecimated) ``heightmap``; the footprint
-    is taken at ``width_px`` (default: the scene's image width — pass the
-    front's width to reproduce the front).
+    ``"footprint"`` sets ``image.octaves = "footprint"``: ``plan_for`` caps each layer at
+    the footprint of the scene's own camera and width, keeping the dropped colour
+    octaves' means (``heightmap`` and ``width_px`` are no longer needed and ignored).
+    Fixed caps (``k<n>``) edit the octave counts as the front measured them.
     """
     out = copy.deepcopy(scene)
     out.image.samples = int(choice.samples)
@@ -319,10 +340,7 @@ def apply_pick(scene, choice: QualityPick, heightmap: Heightmap | None = None,
     out.image.denoise = bool(choice.denoise)
     out.terrain.decimate = int(choice.decimate)
     if choice.octaves == "footprint":
-        if heightmap is None:
-            raise ValueError("apply_pick: the footprint cap needs the scene's heightmap")
-        fp = footprint_for(out, heightmap, width_px)["footprint_m"]
-        out.root = footprint_capped_root(out.root, fp)
+        out.image.octaves = "footprint"      # plan_for caps each layer, keeping the means
     elif choice.max_colour_octaves is not None or choice.max_bump_octaves is not None:
         out.root = cap_root(out.root, choice.max_colour_octaves, choice.max_bump_octaves)
     return out

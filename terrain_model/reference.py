@@ -38,6 +38,8 @@ def turbulence(points, tp: TurbulencePlan | None) -> np.ndarray:
     for f, a in zip(tp.frequencies, tp.amplitudes):
         term = (np.abs(snoise3((q * f).astype(_F32))) * a).astype(_F32)
         total = term if total is None else (total + term).astype(_F32)
+    if tp.bias != 0.0:
+        total = (total + tp.bias).astype(_F32)
     return total
 
 
@@ -75,16 +77,56 @@ def mask_term(term: MaskTerm, x, rn=None) -> np.ndarray:
     return s if term.rising else (_F32(1.0) - s).astype(_F32)
 
 
-def layer_mask(lp: LayerPlan, points, heights, slopes) -> np.ndarray:
-    """The layer's own mask M_L (spec §4.3), float32 (...). 1 where it has no limits."""
+#: Subtracted from the facing cosine so that a flat point (no facing direction) is 180°
+#: from every aspect centre: atan2(0, −ε) = 180° in numpy, Cycles and RSL alike.
+ASPECT_FLAT_EPSILON = _F32(1e-9)
+
+
+def aspect_distance(term: MaskTerm, normals) -> np.ndarray:
+    """Degrees (0..180) between the compass direction unit ``normals`` (..., 3) face and the
+    term's centre: s = nx·cos c − ny·sin c, k = nx·sin c + ny·cos c − ε,
+    degrees(atan2(|s|, k)) in float32 (180 where the normal is vertical)."""
+    n = np.asarray(normals, dtype=_F32)
+    sc, cc = term.centre_sin_cos
+    s = (n[..., 0] * cc - n[..., 1] * sc).astype(_F32)
+    k = (n[..., 0] * sc + n[..., 1] * cc).astype(_F32)
+    k = (k - ASPECT_FLAT_EPSILON).astype(_F32)
+    return (np.arctan2(np.abs(s), k).astype(_F32) * _DEG_PER_RAD).astype(_F32)
+
+
+def term_values(term: MaskTerm, heights, slopes, normals=None, fields=None) -> np.ndarray:
+    """The quantity x a term compares: height, slope, a field's value or the aspect
+    distance (``fields``: ``{name: float32 array}`` at the points)."""
+    if term.quantity == "height":
+        return heights
+    if term.quantity == "slope":
+        return slopes
+    if term.quantity == "aspect":
+        if normals is None:
+            raise ValueError("an aspect limit needs the normals")
+        return aspect_distance(term, normals)
+    if fields is None or term.quantity not in fields:
+        raise ValueError(f"a {term.quantity} limit needs the {term.quantity} field "
+                         "(terrain_fields.compute_fields)")
+    return np.asarray(fields[term.quantity], dtype=_F32)
+
+
+def layer_mask(lp: LayerPlan, points, heights, slopes, normals=None, fields=None) -> np.ndarray:
+    """The layer's own mask M_L (spec §4.3), float32 (...). 1 where it has no limits.
+
+    ``normals`` (unbumped, unit) for aspect limits, ``fields`` (``{name: values at the
+    points}``) for flow, curvature, exposure and deposition limits."""
     heights = np.asarray(heights, dtype=_F32)
     if not lp.mask_terms:
         return np.ones(heights.shape, _F32)
     rn = turbulence(points, lp.crossover) if lp.crossover is not None else None
     m = None
     for term in lp.mask_terms:
-        x = heights if term.quantity == "height" else slopes
-        f = mask_term(term, x, rn)
+        x = term_values(term, heights, slopes, normals, fields)
+        trn = rn
+        if rn is not None and term.noise_scale != 1.0:
+            trn = (rn * term.noise_scale).astype(_F32)
+        f = mask_term(term, x, trn)
         m = f if m is None else (m * f).astype(_F32)
     return m
 
@@ -176,11 +218,13 @@ def visible_weights(plan: ScenePlan, eff: np.ndarray) -> np.ndarray:
 
 
 def evaluate(plan: ScenePlan, points, normals, light: LightingSetup | None = None,
-             only_visible: bool = False) -> ReferenceResult:
+             only_visible: bool = False, fields=None) -> ReferenceResult:
     """Evaluate the whole layer tree at ``points``/``normals`` (..., 3).
 
     Height for the masks is ``points[..., 2]`` (object z = metres above the
-    lowest sample); slope comes from the (unbumped) ``normals``.
+    lowest sample); slope and aspect come from the (unbumped) ``normals``;
+    ``fields`` maps each field the plan reads (``plan.fields``) to its values at
+    the points (``terrain_fields.sample_at``, or the field itself on the grid).
     With ``only_visible`` a layer's colour and bump are computed only where
     it reaches the result (as Cycles skips closures of zero weight); elsewhere
     its per-layer colour is left 0. Resolved results are unchanged.
@@ -193,7 +237,7 @@ def evaluate(plan: ScenePlan, points, normals, light: LightingSetup | None = Non
     count = len(plan.layers)
     masks = np.ones((count,) + shape, _F32)
     for lp in plan.layers:
-        masks[lp.index] = layer_mask(lp, p, heights, slopes)
+        masks[lp.index] = layer_mask(lp, p, heights, slopes, n, fields)
     eff = effective_masks(plan, masks)
     where = None
     if only_visible:

@@ -13,12 +13,12 @@ from dataclasses import dataclass, field
 
 from .erosion import ErosionParams
 from .errors import FieldError, SceneValidationError
-from .layers import HEIGHT_UNITS, LEVEL_UNITS, Layer, NoiseParams, iter_preorder
+from .layers import FIELD_QUANTITIES, HEIGHT_UNITS, LEVEL_UNITS, Layer, NoiseParams, iter_preorder
 
 SCHEMA_VERSION = 1
 
 GENERATOR_KINDS = ("subdivide_displace", "perlin", "ridged_perlin", "multi_perlin",
-                   "ridged_multi_perlin")
+                   "ridged_multi_perlin", "stratovolcano")
 NODATA_POLICIES = ("fill", "reject")
 #: How the terrain becomes geometry (``terrain.mesh``): "auto" = the full mesh when it fits in
 #: memory, else "adaptive" (a coarse mesh displaced by the heights, diced by Cycles per pixel).
@@ -132,8 +132,14 @@ class ImageSpec:
     time_budget_s: float = 0.0
     """> 0: render the most samples that fit in this many seconds (probe-predicted);
     0 = use ``samples``. At most one of max_error and time_budget_s."""
+    octaves: str = "full"
+    """"full": every noise octave; "footprint": per layer, the colour and bump octaves finer
+    than a pixel at the nearest visible terrain are dropped, each dropped colour octave
+    replaced by its mean (only detail goes, not brightness)."""
 
 
+#: ``image.octaves``: every octave, or the footprint cap (dropped octaves keep their mean).
+OCTAVE_MODES = ("full", "footprint")
 SKY_KINDS = ("colour", "physical")
 HAZE_METHODS = ("depth", "volume")
 
@@ -192,6 +198,45 @@ class WaterSpec:
 
 
 @dataclass
+class CloudsSpec:
+    """A cloud layer (issue 18; docs/effects.md "Clouds"): noise-shaped, lit by the sun,
+    casting shadows on the land."""
+
+    enabled: bool = False
+    altitude_m: float = 500.0
+    """Height of the layer above the terrain's lowest point, metres (> 0 and not below the
+    terrain's top: checked when the terrain is known)."""
+    coverage: float = 0.5
+    """Fraction of the sky covered, 0..1 (0 = clear, 1 = overcast)."""
+    density: float = 3.0
+    """Optical thickness of a fully covered point, ≥ 0: it lets exp(−density) of the
+    sunlight through (0 = invisible clouds)."""
+    softness: float = 0.3
+    """Width of the clouds' soft edge, 0..1 (a fraction of the noise's range; 0 = hard)."""
+    feature_size_m: float = 400.0
+    """Size of the largest cloud features, metres (> 0): the noise's period."""
+    seed: int = 0
+    """Another seed, another cloud pattern (0..2³¹−1)."""
+    wind_offset_m: tuple = (0.0, 0.0)
+    """(x, y) metres the pattern is moved by (east, north: the clouds drift with it)."""
+    wind_m_per_frame: tuple = (0.0, 0.0)
+    """(x, y) metres added to the offset per frame by ``rtc farm --frames`` (frame f renders
+    with wind_offset_m + f · wind_m_per_frame); a single render uses wind_offset_m."""
+    colour: tuple = (1.0, 1.0, 1.0)
+    """sRGB albedo of the cloud, in [0, 1]."""
+    method: str = "plane"
+    """"plane" (a transparent plane: cheap; Cycles and RenderMan) or "volume" (Cycles: a slab
+    of scattering volume ``thickness_m`` thick around the altitude with the same coverage,
+    vertical optical depth alpha·density; the RenderMan export draws the plane)."""
+    thickness_m: float = 0.0
+    """Volume only: the slab's thickness, metres (0 = a quarter of feature_size_m)."""
+
+
+#: ``effects.clouds.method``.
+CLOUD_METHODS = ("plane", "volume")
+
+
+@dataclass
 class EffectsSpec:
     """Effects beyond the thesis (issue: effects on demand). All off by default.
 
@@ -202,6 +247,7 @@ class EffectsSpec:
     sky: SkySpec = field(default_factory=SkySpec)
     haze: HazeSpec = field(default_factory=HazeSpec)
     water: WaterSpec = field(default_factory=WaterSpec)
+    clouds: CloudsSpec = field(default_factory=CloudsSpec)
 
 
 def default_root_layer() -> Layer:
@@ -323,6 +369,19 @@ def validate_layer(layer: Layer, path: str, check: _Checker, is_root: bool):
         check.fail(f"{cp}.min_slope", c.min_slope,
                    f"is above max_slope {c.max_slope!r}: swap them or switch one off")
     check.noise(f"{cp}.crossover_noise", c.crossover_noise)
+    for q in FIELD_QUANTITIES:
+        for b in ("min", "max"):
+            check.boolean(f"{cp}.use_{b}_{q}", getattr(c, f"use_{b}_{q}"))
+            check.finite(f"{cp}.{b}_{q}", getattr(c, f"{b}_{q}"))
+        check.non_negative(f"{cp}.crossover_{q}", getattr(c, f"crossover_{q}"))
+        lo, hi = getattr(c, f"min_{q}"), getattr(c, f"max_{q}")
+        if getattr(c, f"use_min_{q}") and getattr(c, f"use_max_{q}") and lo > hi:
+            check.fail(f"{cp}.min_{q}", lo,
+                       f"is above max_{q} {hi!r}: swap them or switch one off")
+    check.boolean(f"{cp}.use_aspect", c.use_aspect)
+    check.between(f"{cp}.min_aspect", c.min_aspect, 0.0, 360.0)
+    check.between(f"{cp}.max_aspect", c.max_aspect, 0.0, 360.0)
+    check.between(f"{cp}.crossover_aspect", c.crossover_aspect, 0.0, 180.0)
 
 
 def validate_scene(scene: Scene, source: str | None = None) -> Scene:
@@ -411,6 +470,7 @@ def validate_scene(scene: Scene, source: str | None = None) -> Scene:
     if im.max_error > 0 and im.time_budget_s > 0:
         check.fail("image.time_budget_s", im.time_budget_s,
                    "is set together with image.max_error: choose one")
+    check.choice("image.octaves", im.octaves, OCTAVE_MODES)
     e = scene.effects
     check.choice("effects.sky.kind", e.sky.kind, SKY_KINDS)
     check.non_negative("effects.sky.strength", e.sky.strength)
@@ -426,4 +486,27 @@ def validate_scene(scene: Scene, source: str | None = None) -> Scene:
     check.between("effects.water.roughness", w.roughness, 0.0, 1.0)
     check.non_negative("effects.water.wave_size_m", w.wave_size_m)
     check.positive("effects.water.wave_frequency", w.wave_frequency)
+    validate_clouds(e.clouds, check)
     return scene
+
+
+def validate_clouds(c: CloudsSpec, check: _Checker) -> None:
+    """``[effects.clouds]``'s own ranges (the altitude against the terrain's top is checked by
+    ``effects.plan_clouds``, which knows the terrain)."""
+    p = "effects.clouds"
+    check.boolean(f"{p}.enabled", c.enabled)
+    check.positive(f"{p}.altitude_m", c.altitude_m)
+    check.between(f"{p}.coverage", c.coverage, 0.0, 1.0)
+    check.non_negative(f"{p}.density", c.density)
+    check.between(f"{p}.softness", c.softness, 0.0, 1.0)
+    check.positive(f"{p}.feature_size_m", c.feature_size_m)
+    check.integer(f"{p}.seed", c.seed, 0, 2**31 - 1)
+    for name in ("wind_offset_m", "wind_m_per_frame"):
+        v = getattr(c, name)
+        if not isinstance(v, (tuple, list)) or len(v) != 2:
+            check.fail(f"{p}.{name}", v, "must be an (x, y) pair of metres")
+        for k, comp in enumerate(v):
+            check.finite(f"{p}.{name}[{k}]", comp)
+    check.colour(f"{p}.colour", c.colour)
+    check.choice(f"{p}.method", c.method, CLOUD_METHODS)
+    check.non_negative(f"{p}.thickness_m", c.thickness_m)

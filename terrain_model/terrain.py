@@ -18,8 +18,8 @@ from .plan import ScenePlan, plan_scene
 from .reference import LightingSetup
 from .scene import Scene, TerrainSpec
 
-__all__ = ["resolve_path", "decimate", "load_terrain", "max_coordinate_m", "plan_for",
-           "sun_direction", "lighting_for", "terrain_height_at"]
+__all__ = ["resolve_path", "decimate", "load_terrain", "max_coordinate_m", "plan_for", "fields_for",
+           "sun_direction", "lighting_for", "terrain_height_at", "erosion_volumes"]
 
 
 def resolve_path(spec: TerrainSpec, source_dir: str | None) -> pathlib.Path:
@@ -111,13 +111,33 @@ def eroded(heightmap: Heightmap, params) -> Heightmap:
 
     key = (hashlib.sha256(heightmap.heights.tobytes()).hexdigest(), heightmap.heights.shape,
            heightmap.cell_xy_m, params)
-    hit = _ERODED.get(key)
-    if hit is None:
-        hit = erode(heightmap, params).heightmap
+    entry = _ERODED.get(key)
+    if entry is None:
+        result = erode(heightmap, params)
+        entry = (dataclasses.replace(result.heightmap, deposition_m=result.deposition),
+                 {name: float(getattr(result, name)) for name in EROSION_VOLUMES})
         if len(_ERODED) >= _ERODED_KEEP:
             _ERODED.pop(next(iter(_ERODED)))
-        _ERODED[key] = hit
+        _ERODED[key] = entry
+    hit = entry[0]
     return dataclasses.replace(hit, heights=hit.heights.copy(), notes=list(hit.notes))
+
+
+#: The numbers of :class:`~.erosion.ErosionResult` kept with each eroded map.
+EROSION_VOLUMES = ("volume_before_m3", "volume_after_m3", "volume_out_m3", "suspended_m3",
+                   "water_out_m3", "time_step_s")
+
+
+def erosion_volumes(eroded_map: Heightmap, params) -> dict | None:
+    """The volume balance (:data:`EROSION_VOLUMES` → float) of the erosion with ``params``
+    that made ``eroded_map`` (a map :func:`eroded` or :func:`load_terrain` returned, heights
+    unchanged), from :func:`eroded`'s cache — no second erosion; None when it is no longer
+    cached (only the last few are kept)."""
+    for key, (hit, volumes) in list(_ERODED.items()):
+        if key[3] == params and key[2] == eroded_map.cell_xy_m \
+                and np.array_equal(hit.heights, eroded_map.heights):
+            return dict(volumes)
+    return None
 
 
 def max_coordinate_m(heightmap: Heightmap) -> float:
@@ -134,8 +154,17 @@ def plan_for(scene: Scene, heightmap: Heightmap, **quality) -> ScenePlan:
     refer to an invisible level.
     """
     level = water_level_m(scene, heightmap.range_m)
+    if "octave_caps" not in quality and scene.image.octaves != "full":
+        from .quality import scene_octave_caps
+
+        quality = {**quality, "octave_caps": scene_octave_caps(scene, heightmap)}
     plan = plan_scene(scene.root, heightmap.range_m, max_coordinate_m(heightmap),
                       water_level_m=level, **quality)
+    if plan.fields:
+        from .terrain_fields import field_grid, field_notes
+
+        plan = dataclasses.replace(plan, field_grid=field_grid(heightmap), warnings=plan.warnings
+                                   + tuple(field_notes(heightmap, plan.fields)))
     if not scene.effects.water.enabled:
         names = [lp.name for lp in plan.layers
                  if lp.mask_terms and _layer_unit(scene, lp.index) == "above_water"]
@@ -144,6 +173,16 @@ def plan_for(scene: Scene, heightmap: Heightmap, **quality) -> ScenePlan:
                 f"layer {n!r}: heights are above the water level ({level:g} m), but "
                 "effects.water is off" for n in names))
     return plan
+
+
+def fields_for(plan: ScenePlan, heightmap: Heightmap) -> dict | None:
+    """The analysis fields ``plan`` reads, on the map's sample grid (``{name: float32
+    (rows, cols)}``; :func:`.terrain_fields.compute_fields`), or None when it reads none."""
+    if not plan.fields:
+        return None
+    from .terrain_fields import compute_fields
+
+    return compute_fields(heightmap, plan.fields)
 
 
 def _layer_unit(scene: Scene, plan_index: int) -> str | None:

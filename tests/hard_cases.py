@@ -21,7 +21,8 @@ from rtc_terrain.terrain_model import reference
 from rtc_terrain.terrain_model.errors import HeightmapError, SceneValidationError
 from rtc_terrain.terrain_model.heightmap import Heightmap
 from rtc_terrain.terrain_model.scene import GeneratorSpec, Scene, TerrainSpec, validate_scene
-from rtc_terrain.terrain_model.terrain import lighting_for, max_coordinate_m, plan_for
+from rtc_terrain.terrain_model.terrain import fields_for, lighting_for, max_coordinate_m, plan_for
+from rtc_terrain.terrain_model.terrain_fields import sample_at
 
 F32 = np.float32
 
@@ -113,8 +114,20 @@ def evaluate_case(case: Case) -> Evaluated:
     if pts is None:
         pts, nrm = reference.grid_points_normals(heightmap.heights, *heightmap.cell_xy_m)
     plan = plan_for(scene, heightmap)
-    res = reference.evaluate(plan, pts, nrm, lighting_for(scene))
+    res = reference.evaluate(plan, pts, nrm, lighting_for(scene),
+                             fields=point_fields(plan, heightmap, pts))
     return Evaluated(scene, heightmap, plan, pts, nrm, res)
+
+
+def point_fields(plan, heightmap, points):
+    """The analysis fields the plan reads at ``points`` (the grid's: the fields themselves)."""
+    fields = fields_for(plan, heightmap)
+    if fields is None:
+        return None
+    pts = np.asarray(points)
+    if pts.shape[:2] == heightmap.heights.shape:
+        return fields
+    return {n: sample_at(v, plan.field_grid, pts) for n, v in fields.items()}
 
 
 # --------------------------------------------------------------------------
@@ -492,6 +505,130 @@ def _zero_amplitude_only():
                 hm(ramp()))
 
 
+def _cone(n=17, relief=8.0):
+    yy, xx = np.mgrid[0:n, 0:n].astype(F32)
+    r = np.hypot(xx - (n - 1) / 2, yy - (n - 1) / 2)
+    return (relief * np.clip(1.0 - r / ((n - 1) / 2), 0.0, None)).astype(F32)
+
+
+def _aspect_flat():
+    s = scene_of(lay("Facing", use_aspect=True, min_aspect=0.0, max_aspect=360.0))
+    return grid(s, hm(np.full((9, 9), 50.0)))
+
+
+def _aspect_north():
+    s = scene_of(lay("North", use_aspect=True, min_aspect=330.0, max_aspect=30.0,
+                     crossover_aspect=10.0))
+    return grid(s, hm(_cone()))
+
+
+def _check_aspect_north(ev):
+    finite(ev)
+    m = ev.result.effective[1]
+    n = m.shape[0]
+    c = (n - 1) // 2
+    assert m[c // 2, c] == 1.0            # north flank (row 0 = north) faces north
+    assert m[c + c // 2, c] == 0.0        # south flank
+    assert m[c, c // 2] == 0.0 and m[c, c + c // 2] == 0.0   # west and east flanks
+    assert 0 < m.mean() < 0.5
+
+
+def _exposure_spike():
+    h = np.zeros((17, 17), F32)
+    h[8, 8] = 1000.0
+    s = scene_of(lay("Sheltered", use_max_exposure=True, max_exposure=0.9,
+                     crossover_exposure=0.05))
+    return grid(s, hm(h))
+
+
+def _check_exposure_spike(ev):
+    finite(ev)
+    m = ev.result.effective[1]
+    assert m[8, 8] == 0.0                  # the tip sees the whole sky
+    assert m[8, 9] == 1.0 and m[7, 8] == 1.0   # its foot is hidden by it
+    assert m[0, 0] == 0.0                  # far away the sky is almost open
+
+
+def _fields_2x2():
+    s = scene_of(lay("All", use_min_flow=True, min_flow=0.0, crossover_flow=1.0,
+                     use_max_curvature=True, max_curvature=1.0, crossover_curvature=0.5,
+                     use_min_exposure=True, min_exposure=0.0, crossover_exposure=0.1,
+                     use_max_deposition=True, max_deposition=1.0,
+                     use_aspect=True, min_aspect=0.0, max_aspect=180.0, crossover_aspect=20.0,
+                     use_crossover_noise=True))
+    return grid(s, hm([[0, 1], [1, 3]]))
+
+
+def _huge_field_crossover():
+    s = scene_of(lay("Wide", use_min_flow=True, min_flow=1.0, crossover_flow=1e9,
+                     use_min_curvature=True, min_curvature=-1e9, crossover_curvature=1e9,
+                     use_crossover_noise=True,
+                     crossover_noise=L.NoiseParams(0.5, 1000.0, 3, 0.5)))
+    return grid(s, hm(bumpy()))
+
+
+def _check_huge_field_crossover(ev):
+    finite(ev)
+    assert float(ev.result.effective[1].max()) < 1e-6
+
+
+def _deposition_not_eroded():
+    s = scene_of(lay("Deposit", use_min_deposition=True, min_deposition=0.0))
+    return grid(s, hm(bumpy()))
+
+
+def _check_deposition_not_eroded(ev):
+    expect_mask(1, 1.0)(ev)                # deposition 0 everywhere, a hard 0 ≥ 0 step
+    assert any("not eroded" in w for w in ev.plan.warnings), ev.plan.warnings
+
+
+def _cliff_curvature():
+    h = np.zeros((9, 9), F32)
+    h[:, 5:] = 1e6
+    s = scene_of(lay("Convex", use_min_curvature=True, min_curvature=0.0, crossover_curvature=1.0,
+                     use_max_flow=True, max_flow=1.0, crossover_flow=0.5))
+    return grid(s, hm(h))
+
+
+def _eroded(h, cell=1.0, **params):
+    from rtc_terrain.terrain_model.erosion import ErosionParams
+    from rtc_terrain.terrain_model.terrain import eroded
+
+    return eroded(hm(h, cell), ErosionParams(**params))
+
+
+def _eroded_spike():
+    h = np.zeros((17, 17), F32)
+    h[8, 8] = 1000.0
+    s = scene_of(lay("Talus", use_min_deposition=True, min_deposition=1.0,
+                     crossover_deposition=1.0))
+    return grid(s, _eroded(h, iterations=20, thermal_iterations=200, talus_deg=35.0))
+
+
+def _check_eroded_spike(ev):
+    finite(ev)
+    dep = ev.heightmap.deposition_m
+    assert dep is not None and float(dep.max()) > 1.0     # the spike's material came down
+    m = ev.result.effective[1]
+    assert m[8, 8] == 0.0 and m[7, 8] == 1.0          # the tip lost, its foot gained
+    assert dep[7, 8] > dep[0, 0] and float(m.mean()) < 1.0
+
+
+def _eroded_cliff_huge_rain():
+    h = np.zeros((9, 9), F32)
+    h[:, 5:] = 1e6
+    s = scene_of(lay("Wet", use_min_flow=True, min_flow=0.5, crossover_flow=0.5,
+                     use_min_deposition=True, min_deposition=0.0, crossover_deposition=1.0,
+                     use_crossover_noise=True))
+    return grid(s, _eroded(h, iterations=20, rain=1000.0, thermal_iterations=5, edges="open"))
+
+
+def _eroded_2x2_zero_steps():
+    s = scene_of(lay("Any", use_max_deposition=True, max_deposition=0.5,
+                     use_min_exposure=True, min_exposure=0.0))
+    return grid(s, _eroded(np.array([[0, 1], [1, 3]], F32), iterations=0, thermal_iterations=0))
+
+
 CASES = [
     Case("flat map, ratio limits", _flat_ratio, expect_mask(1, 1.0), centre=(1, 1.0),
          notes="zero height range: ratio limits sit at 0 m as hard steps; h = 0 ≥ 0 → full cover"),
@@ -571,9 +708,197 @@ CASES = [
                "with a warning, normals are the terrain's"),
     Case("ratio 0..1 full range", _ratio_full_range, _check_full_range, centre=(1, 1.0),
          notes="ratio band [0, 1): everything but the single highest sample (hard max edge)"),
+    Case("aspect on a flat map", _aspect_flat, expect_mask(1, 0.0), centre=(1, 0.0),
+         notes="flat ground faces nowhere: even the whole compass (0–360°) covers nothing"),
+    Case("aspect sector across north", _aspect_north, _check_aspect_north,
+         notes="a cone, sector 330° → 30° (wraps through 0): the north flank is covered, the "
+               "south, east and west flanks are not"),
+    Case("exposure next to a single spike", _exposure_spike, _check_exposure_spike,
+         notes="a 1000 m spike on a flat map, max exposure 0.9: its foot is hidden by it "
+               "(covered), its tip and the far corners see the open sky (not covered)"),
+    Case("every analysis limit on a 2x2 map", _fields_2x2, finite,
+         notes="flow, curvature, exposure, deposition and aspect limits with crossover noise on "
+               "the smallest map: finite, masks in [0, 1]"),
+    Case("huge analysis crossovers and noise", _huge_field_crossover,
+         _check_huge_field_crossover,
+         notes="crossover 1e9 on flow and curvature with noise amplitude 1000: finite, the "
+               "mask < 1e-6 everywhere"),
+    Case("deposition limit, not eroded", _deposition_not_eroded, _check_deposition_not_eroded,
+         centre=(1, 1.0),
+         notes="no [terrain.erosion]: deposition is 0 everywhere (min 0 covers all) and the "
+               "plan warns that the terrain is not eroded"),
+    Case("curvature of a vertical cliff", _cliff_curvature, finite,
+         notes="a 1e6 m wall between two samples: curvature ±1e6/m and flow finite, masks in "
+               "[0, 1]"),
+    Case("eroded single spike, deposition limit", _eroded_spike, _check_eroded_spike,
+         notes="a 1000 m spike eroded (thermal, 35° talus): its material lies around its foot, "
+               "most next to it; a min deposition of 1 m covers the foot, not the tip"),
+    Case("eroded vertical cliff in huge rain", _eroded_cliff_huge_rain, finite,
+         notes="a 1e6 m wall, 1000 m of rain a step, open edges: heights, flow and deposition "
+               "finite, masks in [0, 1]"),
+    Case("eroded 2x2 map, zero steps", _eroded_2x2_zero_steps, expect_mask(1, 1.0),
+         notes="no erosion step on the smallest map: deposition 0 everywhere, so max "
+               "deposition 0.5 m (and min exposure 0) covers all"),
     Case("empty RAW file", _load_error(b"", ".r16"), error=HeightmapError, message="empty", cycles=False,
          notes="rejected: a 0-byte RAW (HeightmapError: empty)"),
     Case("1x1 RAW", _load_error(b"\x07", ".raw"), error=HeightmapError,
          message="a 1×1 map is too small: a heightmap needs at least 2×2 samples", cycles=False,
          notes="rejected: a 1-byte RAW is not a terrain (HeightmapError)"),
+]
+
+
+# --------------------------------------------------------------------------
+# Clouds (issue 18): the cloud layer's nasty inputs. Not in CASES (their scenes have an effect,
+# which the generic back-end tests above do not expect); run by tests/terrain_model/
+# test_clouds.py (reference), tests/node_groups/test_clouds_cycles.py (Cycles) and
+# tests/rsl_export/test_clouds_aqsis.py (RSL + Aqsis); docs/hard-cases.md lists them too.
+# --------------------------------------------------------------------------
+
+#: The cloud cases' terrain: the 9×9 ramp (0 … 20 m) at 1 m.
+CLOUD_TOP_M = 20.0
+
+
+def cloud_scene(camera=None, sun=None, **clouds):
+    """A hard-case scene with clouds at 30 m (feature size 6 m) over the 20 m ramp; the camera
+    looks slightly up, so the picture holds terrain and sky."""
+    s = scene_of(lay("A", use_min_height=True, min_height=8.0, crossover_height=4.0))
+    s.camera = dataclasses.replace(s.camera, **{"y_m": -8.0, "height_above_terrain_m": 4.0,
+                                                "pitch_deg": 5.0, **(camera or {})})
+    if sun:
+        s.sun = dataclasses.replace(s.sun, **sun)
+    c = s.effects.clouds
+    c.enabled, c.altitude_m, c.feature_size_m, c.coverage = True, 30.0, 6.0, 0.5
+    for k, v in clouds.items():
+        setattr(c, k, v)
+    return s
+
+
+def _cloud_case(camera=None, sun=None, **clouds):
+    def make():
+        return grid(cloud_scene(camera, sun, **clouds), hm(ramp(top=CLOUD_TOP_M)))
+    return make
+
+
+def _camera_in_layer():
+    from rtc_terrain.terrain_model.heightmap import terrain_height_at
+
+    heights = hm(ramp(top=CLOUD_TOP_M))
+    s = cloud_scene()
+    ground = terrain_height_at(heights, s.camera.x_m, s.camera.y_m)
+    s.camera.height_above_terrain_m = s.effects.clouds.altitude_m - ground
+    return grid(s, heights)
+
+
+def cloud_plan(ev: Evaluated):
+    from rtc_terrain.terrain_model.effects import plan_effects
+
+    return plan_effects(ev.scene, ev.heightmap).clouds
+
+
+def _cloud_values(ev: Evaluated):
+    """(plan, alpha and opacity over the footprint, transmittance on the map's grid)."""
+    c = cloud_plan(ev)
+    x0, x1, y0, y1 = c.footprint
+    x, y = np.meshgrid(np.linspace(x0, x1, 41), np.linspace(y0, y1, 41))
+    a, o = c.alpha(x, y), c.opacity(x, y)
+    t = c.transmittance(ev.points.reshape(-1, 3))
+    for what, v in (("alpha", a), ("opacity", o), ("transmittance", t)):
+        assert np.all(np.isfinite(v)), what
+        assert v.min() >= 0 and v.max() <= 1, (what, v.min(), v.max())
+    for what, v in (("radiance", c.radiance), ("half extent", c.half_extent_m),
+                    ("footprint", c.footprint), ("camera", c.camera)):
+        assert np.all(np.isfinite(np.asarray(v, np.float64))), what
+    return c, a, o, t
+
+
+def _check_clouds_finite(ev):
+    _cloud_values(ev)
+
+
+def _check_coverage_0(ev):
+    c, a, o, t = _cloud_values(ev)
+    assert a.max() == 0 and o.max() == 0 and t.min() == 1
+
+
+def _check_coverage_1(ev):
+    c, a, o, t = _cloud_values(ev)
+    assert a.min() == 1
+    np.testing.assert_allclose(t, np.exp(-c.density), rtol=1e-6)
+
+
+def _check_density_0(ev):
+    c, a, o, t = _cloud_values(ev)
+    assert c.opacity_max == 0 and o.max() == 0 and t.min() == 1 and a.max() > 0
+
+
+def _check_density_huge(ev):
+    c, a, o, t = _cloud_values(ev)
+    assert c.opacity_max == 1.0
+    x, y, _ = c.crossing(ev.points.reshape(-1, 3))
+    np.testing.assert_allclose(t, 1.0 - c.alpha(x, y), atol=1e-6)
+
+
+def _check_no_sun(ev):
+    c, a, o, t = _cloud_values(ev)
+    assert t.min() == 1 and a.max() > 0
+
+
+def _check_low_sun(ev):
+    c, a, o, t = _cloud_values(ev)
+    x0, x1, y0, y1 = c.footprint
+    reach = max(abs(v) for v in c.footprint)
+    assert reach <= 30.0 * 30.0 + 8.0 and c.fade_start_m >= reach
+
+
+def _check_inside(ev):
+    c, a, o, t = _cloud_values(ev)
+    assert c.camera[2] == c.altitude_m and c.half_extent_m >= 1e5
+
+
+def _check_tiny_features(ev):
+    c, a, o, t = _cloud_values(ev)
+    assert 0.25 < float(a.mean()) < 0.75        # coverage 0.5 of a pattern below any sample
+
+
+def _check_huge_features(ev):
+    c, a, o, t = _cloud_values(ev)
+    assert float(a.max() - a.min()) < 1e-3      # one feature spans the whole footprint
+
+
+CLOUD_CASES = [
+    Case("clouds: coverage 0", _cloud_case(coverage=0.0), _check_coverage_0,
+         notes="alpha ≡ 0 (the threshold sits above N's bound): no cloud, transmittance ≡ 1"),
+    Case("clouds: coverage 1", _cloud_case(coverage=1.0, density=2.0), _check_coverage_1,
+         notes="alpha ≡ 1 at every softness: overcast, the sun dimmed to exp(−density) everywhere"),
+    Case("clouds: density 0", _cloud_case(density=0.0), _check_density_0,
+         notes="opacity 1 − exp(0) = 0: clouds invisible, transmittance ≡ 1, never 0/0"),
+    Case("clouds: density 1e6", _cloud_case(density=1e6), _check_density_huge,
+         notes="opacity exactly 1 (exp underflows to 0, no overflow): transmittance = 1 − alpha"),
+    Case("clouds: camera inside the layer", _camera_in_layer, _check_inside,
+         notes="the camera at the layer's altitude sees it edge-on (nothing nearer than the clip "
+               "distance): the plane spans the 100 km cap, all finite"),
+    Case("clouds: camera above the layer",
+         _cloud_case(camera={"height_above_terrain_m": 60.0, "pitch_deg": -35.0}),
+         _check_clouds_finite,
+         notes="looking down through the clouds onto the terrain: finite, the clouds in front"),
+    Case("clouds: tiny features (1 mm)", _cloud_case(feature_size_m=1e-3), _check_tiny_features,
+         notes="1 mm clouds over 8 m: noise inputs beyond 10⁵ wrap as in Cycles; finite, the "
+               "mean coverage stays near 0.5"),
+    Case("clouds: huge features (1e7 m)", _cloud_case(feature_size_m=1e7), _check_huge_features,
+         notes="10 000 km clouds: alpha constant over the footprint (spread < 1e-3), finite"),
+    Case("clouds: sun below the horizon", _cloud_case(sun={"elevation_deg": -10.0}),
+         _check_no_sun, notes="no sunlight, so no cloud shadow (transmittance ≡ 1); the clouds "
+                              "are lit by the ambient light only"),
+    Case("clouds: sun 1° above the horizon", _cloud_case(sun={"elevation_deg": 1.0}),
+         _check_low_sun, notes="sun-ray offsets capped at 30 × the climb: footprint and plane stay "
+                               "bounded; farther shadows fade out with the layer's edge, alike "
+                               "in every back end"),
+    Case("clouds: layer at the terrain's top", _cloud_case(altitude_m=CLOUD_TOP_M),
+         _check_clouds_finite, notes="altitude = the top (20 m) is allowed: the peak touches "
+                                     "the layer; finite"),
+    Case("clouds: layer below the terrain's top", _cloud_case(altitude_m=12.5),
+         error=SceneValidationError, message="effects.clouds.altitude_m: 12.5 is below the "
+                                             "terrain's top (20 m", cycles=False,
+         notes="rejected when the terrain is known (plan, build, export), naming the field, the "
+               "value and the top"),
 ]

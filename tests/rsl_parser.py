@@ -845,6 +845,8 @@ class Parser:
             self.i += 1
             return String(t, _unescape(t.text[1:-1]))
         if t.kind == "ident":
+            if t.text == "texture" and self.peek().text == "(":
+                return self.texture_call()
             if t.text in KEYWORDS:
                 self.error(f"unexpected keyword {t.text!r}")
             nxt = self.peek().text
@@ -878,6 +880,23 @@ class Parser:
                     break
         self.expect(")")
         return Call(name, name.text, args)
+
+    def texture_call(self) -> Call:
+        """``texture(map[channel], s, t, …)``: a Call "texture" whose second argument is the
+        channel (0 without ``[…]``)."""
+        name = self.cur
+        self.i += 1
+        self.expect("(")
+        args = [self.expression()]
+        if self.accept("["):
+            args.append(self.expression())
+            self.expect("]")
+        else:
+            args.append(Number(name, "0"))
+        while self.accept(","):
+            args.append(self.expression())
+        self.expect(")")
+        return Call(name, "texture", args)
 
     def assignment(self) -> AssignExpr:
         name = self.ident()
@@ -916,6 +935,9 @@ BUILTINS = {
     "noise": [(POLY, ["float"], False), (POLY, ["float", "float"], False), (POLY, [_T], False),
               (POLY, [_T, "float"], False)],
     "cellnoise": [(POLY, ["float"], False), (POLY, [_T], False)],
+    # texture(map[channel], s, t) or the four corners s1, t1, … s4, t4 (channel first here)
+    "texture": [(POLY, ["string", "float", "float", "float"], False),
+                (POLY, ["string", "float"] + ["float"] * 8, False)],
     "abs": [("float", ["float"], False)],
     "sign": [("float", ["float"], False)],
     "floor": [("float", ["float"], False)], "ceil": [("float", ["float"], False)],
@@ -1763,7 +1785,10 @@ class Evaluator:
     normalised).
     """
 
-    def __init__(self, checked: CheckedProgram, noise, ambient=(0, 0, 0), distant=(), parameters=None):
+    def __init__(self, checked: CheckedProgram, noise, ambient=(0, 0, 0), distant=(), parameters=None,
+                 textures=None):
+        self.textures = dict(textures or {})
+        """``{texture name: (rows, cols[, channels]) array}`` for ``texture()``."""
         self.checked = checked
         self.noise = noise
         self.ambient_rgb = np.asarray(ambient, dtype=_F32)
@@ -1946,6 +1971,18 @@ class Evaluator:
         d = [np.asarray(a.data, _F32) if a.kind != "s" else a.data for a in args]
         if name == "noise":
             return _f(self.noise(d[0]))
+        if name == "texture":
+            # point lookup of the texel holding (s, t) (row 0 = t 0) in ``textures[map]``
+            img = np.asarray(self.textures[d[0]], _F32)
+            if img.ndim == 2:
+                img = img[..., None]
+            rows, cols = img.shape[:2]
+            col = np.clip(np.floor(d[2] * cols).astype(np.int64), 0, cols - 1)
+            row = np.clip(np.floor(d[3] * rows).astype(np.int64), 0, rows - 1)
+            ch = int(np.asarray(d[1]).reshape(-1)[0])
+            return _f(img[row, col, ch].astype(_F32))
+        if name == "atan" and len(d) == 2:
+            return _f(np.arctan2(d[0], d[1]).astype(_F32))
         if name == "abs":
             return _f(np.abs(d[0]))
         if name == "smoothstep":

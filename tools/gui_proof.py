@@ -162,10 +162,14 @@ def step_coverage_shot(win, area):
 
 
 def _scroll(win, area, steps):
+    """Scroll the sidebar down ``steps`` times (up for a negative count)."""
     ui = region(area, "UI")
     with bpy.context.temp_override(window=win, area=area, region=ui):
-        for _ in range(steps):
-            bpy.ops.view2d.scroll_down(deltay=40)
+        for _ in range(abs(steps)):
+            if steps > 0:
+                bpy.ops.view2d.scroll_down(deltay=40)
+            else:
+                bpy.ops.view2d.scroll_up(deltay=40)
     area.tag_redraw()
 
 
@@ -186,10 +190,45 @@ def step_render_panel_shot(win, area):
     return 0.2
 
 
+def step_analysis(win, area):
+    """The Summit layer by terrain analysis: north-facing slopes where water gathers, with
+    Show Coverage, and Conditions › Terrain Analysis opened (it starts closed)."""
+    props = bpy.context.scene.rtc
+    c = props.layers[props.active_layer_index].conditions
+    c.use_min_height = False
+    c.use_aspect, c.min_aspect, c.max_aspect, c.crossover_aspect = True, 300.0, 60.0, 20.0
+    c.use_min_flow, c.min_flow, c.crossover_flow = True, 0.6, 0.4
+    with bpy.context.temp_override(window=win, area=area):
+        say("coverage on", bpy.ops.rtc.toggle_coverage_preview())
+    area.spaces.active.region_3d.view_perspective = "CAMERA"
+    _scroll(win, area, -200)
+    _scroll(win, area, 30)
+    return 1.5
+
+
+def step_open_analysis(win, area):
+    """Open the (closed) Terrain Analysis sub-panel as a user does: a click on its header.
+    Blender has no Python API for a panel's open state; the header's screen position in
+    this scripted layout (1920×1080, sidebar scrolled as above) was read off a screenshot."""
+    subprocess.run(["xdotool", "mousemove", "1382", "671", "click", "1"], check=False)
+    return 1.0
+
+
+def step_scroll_analysis(win, area):
+    _scroll(win, area, 8)
+    return 1.0
+
+
+def step_analysis_shot(win, area):
+    shot("sidebar-terrain-analysis.png")
+    return 0.2
+
+
 STEPS = [step_new_scene, step_tab, step_sidebar_shot, step_import, step_import_shot,
          step_camera_shot, step_render, step_wait_render, step_render_shot, step_coverage,
          step_coverage_shot, step_scroll_to_conditions, step_conditions_shot,
-         step_render_panel_shot]
+         step_render_panel_shot, step_analysis, step_open_analysis,
+         step_scroll_analysis, step_analysis_shot]
 
 
 def tick():

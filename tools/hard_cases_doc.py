@@ -42,12 +42,37 @@ Generated from `tests/hard_cases.py` by `tools/hard_cases_doc.py`; do not edit b
 """
 
 
+def _hard_cases_module():
+    try:
+        import hard_cases
+    except ImportError:
+        spec = importlib.util.spec_from_file_location("_rtc_conftest",
+                                                      ROOT / "tests" / "conftest.py")
+        conftest = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(conftest)        # loads the package, puts tests/ on sys.path
+        import hard_cases
+    return hard_cases
+
+
 def _load_cases():
-    spec = importlib.util.spec_from_file_location("_rtc_conftest", ROOT / "tests" / "conftest.py")
-    conftest = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(conftest)            # loads the package, puts tests/ on sys.path
-    import hard_cases
-    return hard_cases.CASES
+    return _hard_cases_module().CASES
+
+
+#: The clouds' section (tests/hard_cases.py ``CLOUD_CASES``, issue 18).
+CLOUD_HEADER = """
+## Clouds
+
+The cloud layer's cases (`[effects.clouds]`, docs/effects.md "Clouds"), each in every back
+end: the reference's coverage, opacity and transmittance finite, in [0, 1] and the answer
+below (`tests/terrain_model/test_clouds.py`); Cycles: a 16×12 px, 1-sample render through
+`build_scene` with the plane, every pass finite and the picture not black
+(`tests/node_groups/test_clouds_cycles.py`); RSL/Aqsis: the export (with `rtc_sun.sl` and the
+baked cloud textures) compiled by `aqsl` and rendered at 32×20 by `aqsis` with no ERROR or
+WARNING line, the linear colour finite and not black (`tests/rsl_export/test_clouds_aqsis.py`).
+
+| case | right answer | checked by |
+|---|---|---|
+"""
 
 
 def _backends(case) -> str:
@@ -67,13 +92,21 @@ def _backends(case) -> str:
     return ", ".join(out)
 
 
-def render(cases=None) -> str:
-    cases = _load_cases() if cases is None else cases
+def _rows(cases) -> list:
     rows = []
     for c in cases:
         notes = " ".join(c.notes.split()).replace("|", "\\|") or "—"
         rows.append(f"| {c.name} | {notes} | {_backends(c)} |")
-    return HEADER + "\n".join(rows) + "\n"
+    return rows
+
+
+def render(cases=None, cloud_cases=None) -> str:
+    cases = _load_cases() if cases is None else cases
+    cloud_cases = _hard_cases_module().CLOUD_CASES if cloud_cases is None else cloud_cases
+    text = HEADER + "\n".join(_rows(cases)) + "\n"
+    if cloud_cases:
+        text += CLOUD_HEADER + "\n".join(_rows(cloud_cases)) + "\n"
+    return text
 
 
 def main(argv=None) -> int:

@@ -487,7 +487,7 @@ def test_farm_is_a_subcommand_and_farm_render_is_unlisted():
     from rtc_terrain.farm.cli import FARM_COMMANDS
 
     names = [c.name for c in _rtc_commands()]
-    assert names == ["render", "export-rsl", "preview", "farm", "farm-render"]
+    assert names == ["render", "export-rsl", "preview", "export-maps", "farm", "farm-render"]
     assert [c.name for c in FARM_COMMANDS] == ["farm", "farm-render"]
     help_text = build_parser(_rtc_commands()).format_help()
     assert "farm " in help_text and "farm-render" not in help_text

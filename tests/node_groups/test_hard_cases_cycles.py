@@ -27,7 +27,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import cycles_probe as cp  # noqa: E402
-from hard_cases import CASES  # noqa: E402
+from hard_cases import CASES, point_fields  # noqa: E402
 
 from rtc_terrain.node_groups import build_terrain_material, declare_aovs  # noqa: E402
 from rtc_terrain.node_groups.build import MATERIAL_NAME, build_scene  # noqa: E402
@@ -142,7 +142,8 @@ def test_hard_case_renders_finite(case, method, tmp_path, monkeypatch):
     pos = _centre(unlit["rtc_pos"])[:3]
     nrm = _centre(unlit["rtc_nrm"])[:3]
     assert math.isclose(float(np.linalg.norm(nrm)), 1.0, abs_tol=1e-4)
-    ref = reference.evaluate(result.plan, pos[None], nrm[None])
+    ref = reference.evaluate(result.plan, pos[None], nrm[None],
+                             fields=point_fields(result.plan, result.heightmap, pos[None]))
     assert ref.effective[layer][0] == pytest.approx(crisp, abs=1e-7), (
         f"{case.name}: the centre point {pos} is not where the crisp answer holds")
     got = _centre(unlit["Combined"])[:3]

@@ -24,13 +24,15 @@ import numpy as np
 import pytest
 
 import rsl_parser as rp
-from hard_cases import CASES
+from hard_cases import CASES, point_fields
 
 from rtc_terrain.rsl_export import EXPORT_FILES, export_scene
-from rtc_terrain.rsl_export.modules import AOV_LINEAR, AOV_MASK_PREFIX, layer_symbols
+from rtc_terrain.rsl_export.modules import (AOV_LINEAR, AOV_MASK_PREFIX, field_texture_files,
+                                            layer_symbols)
+from rtc_terrain.terrain_model.layers import FIELD_QUANTITIES
 from rtc_terrain.terrain_model import reference
 from rtc_terrain.terrain_model.noise import noise3
-from rtc_terrain.terrain_model.terrain import plan_for
+from rtc_terrain.terrain_model.terrain import fields_for, plan_for
 
 F32 = np.float32
 ACCEPTED = [c for c in CASES if c.error is None]
@@ -80,7 +82,12 @@ def exports(tmp_path_factory):
 @pytest.mark.parametrize("case", ACCEPTED, ids=lambda c: c.name)
 def test_hard_case_exports_clean_rsl_and_rib(case, exports):
     scene, hm, out, files = exports(case)
-    assert [f.name for f in files] == list(EXPORT_FILES)
+    fields = [field_texture_files(q)[0] for q in plan_for(scene, hm).fields]
+    assert [f.name for f in files] == list(EXPORT_FILES[:-1]) + fields + [EXPORT_FILES[-1]]
+    for name in fields:      # the analysis fields: float32 TIFFs of finite samples
+        import tifffile
+        assert np.all(np.isfinite(tifffile.imread(out / name)))
+    files = [f for f in files if f.suffix != ".tif"]
     for f in files:
         text = f.read_text(encoding="ascii")
         m = NON_FINITE.search(text)
@@ -128,21 +135,27 @@ def test_hard_case_rsl_evaluates_like_the_reference(case, exports):
     if pts is None:
         pts, nrm = reference.grid_points_normals(hm.heights, *hm.cell_xy_m)
     plan = plan_for(scene, hm)
+    grid_fields = fields_for(plan, hm) or {}
     ev = rp.Evaluator(rp.check_shader_file(out / "terrain_shader.sl"), noise=noise3,
-                      ambient=(0.2, 0.2, 0.2), distant=[((0.3, -0.4, 0.866), (2.0, 2.0, 2.0))])
+                      ambient=(0.2, 0.2, 0.2), distant=[((0.3, -0.4, 0.866), (2.0, 2.0, 2.0))],
+                      textures={field_texture_files(q)[1]: v for q, v in grid_fields.items()})
     if pts.ndim == 3:   # a grid: the whole shader (calculatenormal differentiates along it)
         with np.errstate(all="raise"):     # no division by zero, overflow or invalid operation
             ci, oi = ev.shade(pts, nrm)
         assert np.all(np.isfinite(ci)) and ci.min() >= 0, case.name
         np.testing.assert_array_equal(oi, 1.0)
-    res = reference.evaluate(plan, pts, nrm)
+    fields = point_fields(plan, hm, pts)
+    res = reference.evaluate(plan, pts, nrm, fields=fields)
     slope = reference.slope_degrees(nrm)
     for lp, sym in zip(plan.layers, layer_symbols(plan)):
         if not lp.mask_terms:
             continue
+        quantities = {t.quantity for t in lp.mask_terms}
         args = ([pts] if lp.crossover is not None else []) \
-            + ([pts[..., 2]] if any(t.quantity == "height" for t in lp.mask_terms) else []) \
-            + ([slope] if any(t.quantity == "slope" for t in lp.mask_terms) else [])
+            + ([pts[..., 2]] if "height" in quantities else []) \
+            + ([slope] if "slope" in quantities else []) \
+            + [fields[q] for q in FIELD_QUANTITIES if q in quantities] \
+            + ([nrm] if "aspect" in quantities else [])
         with np.errstate(all="raise"):
             m = ev.call(f"rtc_mask_{sym.ident}", *args)
         np.testing.assert_allclose(m, res.masks[lp.index], atol=MASK_TOL,

@@ -30,7 +30,8 @@ from rtc_terrain.rsl_export.numbers import format_float, format_float_array  # n
 from rtc_terrain.terrain_model import reference as ref  # noqa: E402
 from rtc_terrain.terrain_model.errors import RTCError  # noqa: E402
 from rtc_terrain.terrain_model.heightmap import Heightmap  # noqa: E402
-from rtc_terrain.terrain_model.layers import BumpParams, Conditions, Layer, NoiseParams  # noqa: E402
+from rtc_terrain.terrain_model.layers import (BumpParams, Conditions, Layer, NoiseParams,  # noqa: E402
+                                              iter_preorder)
 from rtc_terrain.terrain_model.noise import noise3  # noqa: E402
 from rtc_terrain.terrain_model.plan import plan_scene  # noqa: E402
 from rtc_terrain.terrain_model.scene import (AmbientSpec, CameraSpec, ImageSpec, Scene,  # noqa: E402
@@ -403,6 +404,32 @@ def _lights_from_rib(out):
     direction = direction / np.linalg.norm(direction)
     return (amb.param("intensity")[0] * amb.param("lightcolor"),
             [(direction, sun.param("intensity")[0] * sun.param("lightcolor"))])
+
+
+def test_capped_octaves_keep_their_mean_in_the_shader(tmp_path):
+    """``image.octaves = "footprint"``: the plan drops colour octaves finer than a pixel and
+    adds their mean (``TurbulencePlan.bias``); the exported shader computes the same colours
+    as the reference (bias included), and the bias is what the dropped octaves averaged."""
+    rows, cols = 40, 48
+    r, c = np.mgrid[0:rows, 0:cols]
+    h = (34.0 * np.exp(-((r - 20) ** 2 + (c - 22) ** 2) / 140.0) + 0.4 * c).astype(np.float32)
+    hm = Heightmap(h, 1.0)
+    scene = tree_scene()
+    scene.image.width, scene.image.height = 32, 20        # coarse pixels: octaves are dropped
+    for e in iter_preorder(scene.root):
+        e.layer.colour_noise.octaves = 9
+    scene.image.octaves = "footprint"
+    plan = plan_for(scene, hm)
+    biased = [t for lp in plan.layers for t in lp.colour_turbulence if t is not None and t.bias]
+    assert biased, "the footprint cap dropped no colour octave: the test means nothing"
+    out, _, _ = export(tmp_path, scene, hm)
+    assert "_COLOUR_BIAS" in text(out, "setting.h")
+    pts, nrm = ref.grid_points_normals(hm.heights, *hm.cell_xy_m)
+    ambient, distant = _lights_from_rib(out)
+    ev = rp.Evaluator(checked(out), noise=noise3, ambient=ambient, distant=distant)
+    ci, _ = ev.shade(pts, nrm)
+    res = ref.evaluate(plan, pts, nrm, lighting_for(scene))
+    np.testing.assert_allclose(ci, res.lit, atol=2e-6, rtol=1e-5)
 
 
 def test_shader_computes_what_the_reference_computes(tmp_path):

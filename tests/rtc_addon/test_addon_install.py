@@ -386,6 +386,8 @@ def test_real_blender_newcomer_first_minutes(extension_zip, tmp_path):
     assert any(ln.startswith("after undo: preview False") and ln.endswith("restored")
                for ln in lines)
     assert (tmp_path / "home" / "RTC Terrain" / "rtc_render.png").stat().st_size > 0
+    assert any(ln.startswith("coverage on {'FINISHED'}") for ln in lines[-6:])  # by analysis
     for name in ("sidebar-new-scene", "imported-viewport", "render-in-progress",
-                 "coverage-preview", "sidebar-conditions", "sidebar-render"):
+                 "coverage-preview", "sidebar-conditions", "sidebar-render",
+                 "sidebar-terrain-analysis"):
         assert (tmp_path / "out" / f"{name}.png").stat().st_size > 0

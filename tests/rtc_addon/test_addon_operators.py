@@ -461,11 +461,11 @@ def test_build_rejects_an_invalid_scene(props):
 
 
 def test_build_from_a_preset_with_a_relative_dem(props):
-    bpy.ops.rtc.load_scene(filepath=str(ROOT / "scenes" / "ruapehu.toml"))
+    bpy.ops.rtc.load_scene(filepath=str(ROOT / "scenes" / "mountains_ii.toml"))
     props.terrain.subdivision_render = 0
     assert bpy.ops.rtc.build_terrain() == {"FINISHED"}
     obj = props.terrain_object
-    assert (obj["rtc_rows"], obj["rtc_cols"]) == (61, 87)
+    assert (obj["rtc_rows"], obj["rtc_cols"]) == (344, 403)
 
 
 # --------------------------------------------------------------------------
@@ -611,6 +611,54 @@ def test_preview_matches_the_model_for_a_child_layer(props):
                                       effective_mask_of(plan, i, points, normals).reshape(-1),
                                       err_msg=lp.name)
     assert partial >= 1
+    bpy.ops.rtc.toggle_coverage_preview()
+
+
+def test_preview_of_terrain_analysis_conditions_matches_the_model(props):
+    """Flow, curvature, exposure and aspect limits (with crossover noise) set in the sidebar:
+    the preview's masks are the model's bit for bit — before a build (fields from the mesh's
+    heights) and after it (the built scene's field images, what the render reads)."""
+    from rtc_terrain.terrain_model.heightmap import Heightmap
+    from rtc_terrain.terrain_model.terrain_fields import compute_fields
+
+    bpy.ops.rtc.load_scene(filepath=str(ROOT / "scenes" / "default.toml"))
+    small_generator(props, 65, kind="ridged_multi_perlin")
+    props.terrain.generator.params_ridged_multi_perlin.feature_size_m = 80.0
+    bpy.ops.rtc.generate_terrain()
+    obj = props.terrain_object
+    select(props, "Grass")
+    c = props.layers[props.active_layer_index].conditions
+    for name in ("use_min_height", "use_max_height", "use_min_slope", "use_max_slope"):
+        setattr(c, name, False)
+    c.use_min_flow, c.min_flow, c.crossover_flow = True, 0.5, 0.3
+    c.use_max_curvature, c.max_curvature, c.crossover_curvature = True, 0.02, 0.01
+    c.use_max_exposure, c.max_exposure, c.crossover_exposure = True, 0.9, 0.05
+    c.use_aspect, c.min_aspect, c.max_aspect, c.crossover_aspect = True, 270.0, 90.0, 30.0
+    c.use_crossover_noise = True
+
+    co = np.empty(len(obj.data.vertices) * 3, np.float32)
+    obj.data.attributes["position"].data.foreach_get("vector", co)
+    z = co.reshape(65, 65, 3)[:, :, 2]
+    cell = obj["rtc_cell_size_m"]
+    points, normals = grid_points_normals(z, cell)
+    fields = compute_fields(Heightmap(z, cell), ("flow", "curvature", "exposure"))
+    root = convert.strip_ui(convert.props_to_scene(props).root)
+    plan = plan_scene(root, float(z.max() - z.min()),
+                      max(32 * cell, float(z.max() - z.min()), 1.0))
+    assert plan.fields == ("flow", "curvature", "exposure") and plan.uses_aspect
+    index = [lp.name for lp in plan.layers].index("Grass")
+    want = effective_mask_of(plan, index, points, normals, fields).reshape(-1)
+    assert 0.02 < float(np.mean(want > 0.5)) < 0.9
+    assert bpy.ops.rtc.toggle_coverage_preview() == {"FINISHED"}
+    np.testing.assert_array_equal(preview_overlay.effective_mask(bpy.context), want)
+    got = coverage_classes(obj)
+    np.testing.assert_array_equal(got, (want > 0).astype(int) + (want >= 1).astype(int))
+    bpy.ops.rtc.toggle_coverage_preview()
+
+    assert bpy.ops.rtc.build_terrain() == {"FINISHED"}
+    assert bpy.data.images.get("RTC Field flow") is not None
+    assert bpy.ops.rtc.toggle_coverage_preview() == {"FINISHED"}
+    np.testing.assert_allclose(preview_overlay.effective_mask(bpy.context), want, atol=1e-6)
     bpy.ops.rtc.toggle_coverage_preview()
 
 

@@ -192,9 +192,9 @@ def test_root_selected(props):
     assert ("template_list", ("RTC_UL_layers", "layers"), {"rows": 6}) in layers
     render = ops_drawn(logs["RTC_PT_render"])
     assert render == ["rtc.predict_quality", "rtc.build_terrain", "rtc.render_image",
-                      "rtc.export_rsl"]
+                      "rtc.export_rsl", "rtc.export_maps"]
     # Build, Render and Export at the top of the tab, without scrolling
-    assert ops_drawn(logs["RTC_PT_scene"])[-3:] == render[1:]
+    assert ops_drawn(logs["RTC_PT_scene"])[-3:] == render[1:4]
     terrain = ops_drawn(logs["RTC_PT_terrain"])
     assert terrain == ["rtc.import_heightmap", "rtc.generate_terrain"]
     drawn = {p for _, p in props_drawn(terrain_log(logs))}
@@ -312,7 +312,7 @@ def test_terrain_panel_draws_every_generator_kind(props, kind):
 
 
 def test_terrain_panel_with_a_file(props):
-    bpy.ops.rtc.load_scene(filepath=str(ROOT / "scenes" / "ruapehu.toml"))
+    bpy.ops.rtc.load_scene(filepath=str(ROOT / "scenes" / "mountains_ii.toml"))
     log = terrain_log(draw_all(bpy.context))
     drawn = {p for _, p in props_drawn(log)}
     assert {"path", "format", "raw_width", "byte_order", "nodata", "use_elevation_range",

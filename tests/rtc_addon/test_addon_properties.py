@@ -239,7 +239,7 @@ def test_load_scene_bad_file_is_reported(props, tmp_path):
 
 
 def test_save_scene_refuses_overwrite_unless_asked(props, tmp_path):
-    convert.scene_to_props(scene_io.load_scene(ROOT / "scenes" / "ruapehu.toml"), props)
+    convert.scene_to_props(scene_io.load_scene(ROOT / "scenes" / "mountains_ii.toml"), props)
     out = tmp_path / "sub" / "scene.toml"
     out.parent.mkdir()
     assert bpy.ops.rtc.save_scene(filepath=str(out)) == {"FINISHED"}
@@ -255,8 +255,8 @@ def test_save_scene_refuses_overwrite_unless_asked(props, tmp_path):
     from rtc_terrain.terrain_model.terrain import load_terrain, resolve_path
 
     assert resolve_path(saved.terrain, saved.source_dir).resolve() == \
-        (ROOT / "scenes" / "dems" / "maunga_whau_nz.r16").resolve()
-    assert load_terrain(saved).rows == 61
+        (ROOT / "scenes" / "dems" / "jacksboro_fault_tn.r16").resolve()
+    assert load_terrain(saved).rows == 344
     expected = dataclasses.replace(model_of(props), terrain=saved.terrain)
     assert_same_scene(saved, expected)
 

@@ -15,7 +15,10 @@ from rtc_terrain.terrain_model.noise import snoise3
 from rtc_terrain.terrain_model.scene import GENERATOR_KINDS, GeneratorSpec
 
 KINDS = G.KINDS
-NOISE_KINDS = tuple(k for k in KINDS if k != "subdivide_displace")
+#: The pure noise kinds (fBm-like fields that only depend on position and seed).
+NOISE_KINDS = tuple(k for k in KINDS if k not in ("subdivide_displace", "stratovolcano"))
+#: Kinds whose shape is set by their seed (the stratovolcano's cone is not).
+SEEDED_SHAPE_KINDS = tuple(k for k in KINDS if k != "stratovolcano")
 
 
 def gen(kind, w=65, h=65, seed=1, **kw):
@@ -64,6 +67,8 @@ def test_param_table_is_consistent():
     assert "sharpness" in G.GENERATOR_PARAMS["ridged_perlin"]
     assert "offset" in G.GENERATOR_PARAMS["multi_perlin"]
     assert {"offset", "gain"} <= set(G.GENERATOR_PARAMS["ridged_multi_perlin"])
+    assert {"radius_m", "concavity", "crater_radius", "crater_depth", "gullies", "gully_depth",
+            "irregularity", "flank_noise"} <= set(G.GENERATOR_PARAMS["stratovolcano"])
     assert G.GENERATOR_PARAMS["perlin"]["octaves"][0] == 6
     assert G.GENERATOR_PARAMS["subdivide_displace"]["roughness"][0] == 0.5
     assert G.GENERATOR_PARAMS["ridged_multi_perlin"]["gain"][0] == 2.0
@@ -108,7 +113,7 @@ def test_same_seed_is_bit_identical(kind):
     assert a.tobytes() == b.tobytes()
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", SEEDED_SHAPE_KINDS)
 def test_different_seed_differs(kind):
     a = gen(kind, 50, 41, seed=1).heights
     b = gen(kind, 50, 41, seed=2).heights
@@ -160,6 +165,8 @@ PINNED = {
     "ridged_multi_perlin": ({"feature_size_m": 16.0},
                             ["0x1.29eada0000000p+4", "0x1.4eb7b80000000p+6",
                              "0x1.49c3180000000p+6"]),
+    "stratovolcano": ({}, ["0x1.7f48380000000p+1", "0x1.aebaca0000000p+5",
+                           "0x1.a06bae0000000p+0"]),
 }
 
 
@@ -427,6 +434,198 @@ def test_subdivide_displace_of_a_long_thin_map_is_cheap():
     hm = G.generate("subdivide_displace", 16385, 2, 1)
     assert hm.heights.shape == (2, 16385)
     assert hm.max_m == 60.0
+
+
+# --------------------------------------------------------------------------
+# The stratovolcano
+# --------------------------------------------------------------------------
+
+VOLCANO_SIZE = 257          # 1 m cells: centre (128, 128), auto radius 0.45 × 256 m
+
+
+@functools.lru_cache(maxsize=None)
+def _volcano(seed=1, **params):
+    h = G.generate("stratovolcano", VOLCANO_SIZE, VOLCANO_SIZE, seed, relief_m=100.0,
+                   **params).heights
+    h.setflags(write=False)
+    return h
+
+
+def _radius(**params):
+    return params.get("radius_m") or 0.45 * (VOLCANO_SIZE - 1)
+
+
+def _ring(h, r, n=1440):
+    """Bilinear heights on the circle of radius r (cells) about the centre, by azimuth."""
+    c = (VOLCANO_SIZE - 1) / 2
+    t = np.arange(n) * (2 * np.pi / n)
+    y, x = c + r * np.sin(t), c + r * np.cos(t)
+    r0, c0 = np.floor(y).astype(int), np.floor(x).astype(int)
+    fy, fx = y - r0, x - c0
+    h = h.astype(np.float64)
+    return ((1 - fy) * ((1 - fx) * h[r0, c0] + fx * h[r0, c0 + 1])
+            + fy * ((1 - fx) * h[r0 + 1, c0] + fx * h[r0 + 1, c0 + 1]))
+
+
+def _annulus_mean(h, rho_lo, rho_hi, radius):
+    c = (VOLCANO_SIZE - 1) / 2
+    yy, xx = np.mgrid[:VOLCANO_SIZE, :VOLCANO_SIZE]
+    rho = np.hypot(yy - c, xx - c) / radius
+    return float(h[(rho >= rho_lo) & (rho < rho_hi)].mean())
+
+
+def test_stratovolcano_summit_crater_is_lower_than_its_rim():
+    for params in ({}, {"crater_radius": 0.2, "crater_depth": 0.2}, {"irregularity": 0.0}):
+        h = _volcano(**params)
+        rc = G.GENERATOR_PARAMS["stratovolcano"]["crater_radius"][0]
+        rc = params.get("crater_radius", rc) * _radius(**params)
+        centre = float(h[128, 128])
+        rim = _ring(h, rc)
+        # The rim is the top of the map; the crater's floor lies well below all of it.
+        assert h.max() - rim.max() < 3.0, params
+        depth = params.get("crater_depth", G.GENERATOR_PARAMS["stratovolcano"]["crater_depth"][0])
+        assert centre < np.percentile(rim, 5) - 0.5 * depth * 100.0, params
+        # ... and the floor is flat-ish: the inner third of the crater is within 1 m... of it.
+        assert np.ptp(_ring(h, rc / 3)) < 0.3 * depth * 100.0 + 1.0, params
+    # No crater: the summit is the top.
+    flat = _volcano(crater_radius=0.0)
+    assert float(flat[128, 128]) > np.percentile(flat, 99.9) - 1.0
+
+
+@pytest.mark.parametrize("concavity", [1.5, 2.2, 3.5])
+def test_stratovolcano_flanks_steepen_towards_the_top(concavity):
+    h = _volcano(concavity=concavity)
+    radius = _radius()
+    bands = [(0.85, 0.95), (0.65, 0.75), (0.45, 0.55), (0.25, 0.35), (0.12, 0.18)]
+    means = [_annulus_mean(h, lo, hi, radius) for lo, hi in bands]
+    mids = [(lo + hi) / 2 for lo, hi in bands]
+    slopes = [(means[i + 1] - means[i]) / ((mids[i] - mids[i + 1]) * radius)
+              for i in range(len(bands) - 1)]
+    assert all(s > 0 for s in slopes), slopes          # it rises towards the centre ...
+    assert all(b > a for a, b in zip(slopes, slopes[1:])), slopes     # ... ever steeper
+    assert slopes[-1] > 2.0 * slopes[0], slopes
+    # The plain around the foot is (nearly) flat.
+    assert _annulus_mean(h, 1.15, 1.2, radius) < 0.1 * h.max()
+
+
+def test_stratovolcano_concavity_one_is_a_straight_cone():
+    h = _volcano(concavity=1.0, gullies=0, flank_noise=0.0, irregularity=0.0)
+    radius = _radius()
+    means = [_annulus_mean(h, r - 0.02, r + 0.02, radius) for r in (0.3, 0.5, 0.7, 0.9)]
+    steps = np.diff(means)
+    np.testing.assert_allclose(steps, steps.mean(), rtol=0.03)
+
+
+def test_stratovolcano_has_gullies_at_mid_radius():
+    radius = _radius()
+    with_g = _ring(_volcano(), 0.5 * radius)
+    none = _ring(_volcano(gullies=0), 0.5 * radius)
+    regular = _ring(_volcano(irregularity=0.0, flank_noise=0.0), 0.5 * radius)
+    k = G.GENERATOR_PARAMS["stratovolcano"]["gullies"][0]
+
+    def band(ring):                   # azimuthal variation at about the gullies' spacing
+        sp = np.abs(np.fft.rfft(ring - ring.mean()))
+        return float(np.sqrt(np.sum(sp[k // 2:2 * k] ** 2)))
+
+    # Gullies add azimuthal variation far beyond the flank noise's.
+    assert band(with_g) > 3.0 * band(none), (band(with_g), band(none))
+    # Regular gullies: the profile's strongest azimuthal frequency is the gully count.
+    spectrum = np.abs(np.fft.rfft(regular - regular.mean()))
+    assert int(np.argmax(spectrum[1:]) + 1) == k
+    # Depth: the cut is a few per cent of the cone's height (here up to ~2.5 m).
+    assert 0.5 < np.ptp(regular) < 5.0
+    # Broken by noise: the default profile is far less purely periodic.
+    s_def = np.abs(np.fft.rfft(with_g - with_g.mean()))
+    purity = lambda sp: sp[k] ** 2 / np.sum(sp[1:] ** 2)          # noqa: E731
+    assert purity(s_def) < 0.6 * purity(spectrum), (purity(s_def), purity(spectrum))
+    # And other counts are honoured.
+    ring = _ring(_volcano(gullies=9, irregularity=0.0, flank_noise=0.0), 0.5 * radius)
+    assert int(np.argmax(np.abs(np.fft.rfft(ring - ring.mean()))[1:]) + 1) == 9
+
+
+def test_stratovolcano_gullies_fade_at_the_rim_and_the_foot():
+    radius = _radius()
+    h = _volcano(irregularity=0.0, flank_noise=0.0)
+    mid = np.ptp(_ring(h, 0.5 * radius))
+    assert np.ptp(_ring(h, 0.97 * radius)) < 0.2 * mid
+    assert np.ptp(_ring(h, 0.12 * radius)) < 0.3 * mid
+
+
+def test_stratovolcano_seed_changes_details_not_the_cone():
+    a, b = _volcano(seed=1), _volcano(seed=2)
+    assert not np.array_equal(a, b)
+    assert np.corrcoef(a.ravel(), b.ravel())[0, 1] > 0.95
+    assert a.tobytes() == G.generate("stratovolcano", VOLCANO_SIZE, VOLCANO_SIZE, 1,
+                                     relief_m=100.0).heights.tobytes()
+
+
+def test_stratovolcano_relief_and_radius():
+    hm = G.generate("stratovolcano", 129, 97, 4, relief_m=1234.5, cell_size_m=20.0)
+    assert hm.heights.min() == 0.0 and hm.heights.max() == np.float32(1234.5)
+    assert "radius_m=864" in hm.source               # 0.45 × the shorter side, 96 × 20 m
+    assert "feature_size_m=259.2" in hm.source       # 0.3 × the radius
+    small = G.generate("stratovolcano", 129, 129, 4, radius_m=30.0).heights
+    # Outside the 30 m cone only the flank noise is left (a few per cent of the relief).
+    assert small[:20, :20].max() < 0.3 * small.max()
+
+
+_VOLCANO_EDGES = [(name, value) for name, (_d, lo, hi, _doc)
+                  in G.GENERATOR_PARAMS["stratovolcano"].items() for value in (lo, hi)]
+
+
+@pytest.mark.parametrize("name, value", _VOLCANO_EDGES, ids=lambda v: str(v))
+@pytest.mark.parametrize("size", [(2, 2), (3, 200), (65, 65)])
+def test_stratovolcano_is_finite_at_every_parameter_edge(name, value, size):
+    w, h = size
+    if name == "feature_size_m" and 0 < value < 1e3:
+        value = 0.0
+    hm = G.generate("stratovolcano", w, h, 3, relief_m=50.0, **{name: value})
+    assert np.all(np.isfinite(hm.heights))
+    if size == (2, 2) and ((name == "flank_noise" and value == 0.0)
+                           or (name == "feature_size_m" and value == 1e6)):
+        # Four samples at the same distance, all beyond the 0.45 m cone, and no flank
+        # noise (or noise of 1000 km waves, equal in float32 a metre apart): flat, so zeros.
+        assert not np.any(hm.heights)
+        return
+    assert hm.heights.min() == 0.0 and hm.heights.max() == 50.0
+
+
+def test_stratovolcano_extreme_combinations_are_finite():
+    table = G.GENERATOR_PARAMS["stratovolcano"]
+    for pick in (1, 2):           # all minima, then all maxima
+        params = {n: e[pick] for n, e in table.items()}
+        params["feature_size_m"] = 0.0 if pick == 1 else 1e6
+        for size, cell in (((129, 129), 1.0), ((257, 9), 1e5), ((9, 9), 1e-3)):
+            h = G.generate("stratovolcano", *size, 5, relief_m=10.0, cell_size_m=cell,
+                           **params).heights
+            assert np.all(np.isfinite(h)) and h.max() == 10.0, (params, size, cell)
+    tiny = G.generate("stratovolcano", 65, 65, 1, radius_m=1e-300).heights
+    assert np.all(np.isfinite(tiny))
+
+
+@pytest.mark.parametrize("params, parts", [
+    ({"gullies": -1}, ["generators.stratovolcano.gullies", "-1", "0..256"]),
+    ({"gullies": 2.5}, ["generators.stratovolcano.gullies", "2.5", "integer"]),
+    ({"gullies": 300}, ["gullies", "300", "0..256"]),
+    ({"concavity": 0.5}, ["generators.stratovolcano.concavity", "0.5", "1..6"]),
+    ({"crater_radius": 0.6}, ["generators.stratovolcano.crater_radius", "0.6", "0..0.5"]),
+    ({"crater_depth": -0.1}, ["generators.stratovolcano.crater_depth", "-0.1", "0..1"]),
+    ({"gully_depth": float("nan")}, ["generators.stratovolcano.gully_depth", "nan", "finite"]),
+    ({"irregularity": 2.0}, ["generators.stratovolcano.irregularity", "2", "0..1"]),
+    ({"flank_noise": "some"}, ["generators.stratovolcano.flank_noise", "'some'",
+                               "not a number"]),
+    ({"radius_m": -5.0}, ["generators.stratovolcano.radius_m", "-5", "0..1e+06"]),
+    ({"radius_m": float("inf")}, ["generators.stratovolcano.radius_m", "inf"]),
+    ({"octaves": 0}, ["generators.stratovolcano.octaves", "0", "1..16"]),
+    ({"sharpness": 2.0}, ["generators.stratovolcano", "'sharpness'", "radius_m"]),
+    ({"feature_size_m": 0.01}, ["generators.stratovolcano.feature_size_m", "too small"]),
+])
+def test_stratovolcano_bad_params_name_the_field(params, parts):
+    with pytest.raises(G.GeneratorError) as info:
+        G.generate("stratovolcano", 4000, 9, 1, **params)
+    msg = str(info.value)
+    for part in parts:
+        assert part in msg, (part, msg)
 
 
 # --------------------------------------------------------------------------

@@ -255,11 +255,13 @@ def test_apply_pick():
     assert out.root.colour_noise.octaves == 2 and out.root.bump.noise.octaves == 2
     assert scene.root.colour_noise.octaves == 5 and scene.terrain.decimate == 1
     fp = Q.QualityPick("desert", 1, False, False, "footprint", None, None, 1, 0.01, 1.0)
-    with pytest.raises(ValueError):
-        Q.apply_pick(scene, fp)
-    out = Q.apply_pick(scene, fp, heightmap=hm, width_px=64)
-    width = Q.footprint_for(scene, hm, 64)["footprint_m"]
-    assert out.root.colour_noise.octaves == Q.kept_octaves(scene.root.colour_noise, width)
+    scene.image.width = 16
+    out = Q.apply_pick(scene, fp)
+    assert out.image.octaves == "footprint" and out.root == scene.root   # caps in the plan
+    width = Q.footprint_for(scene, hm)["footprint_m"]
+    plan = plan_for(out, hm)
+    assert plan.layers[0].colour_turbulence[2].octaves == Q.kept_octaves(
+        scene.root.colour_noise, width) < scene.root.colour_noise.octaves
     assert out.image.adaptive_threshold == 0.0
 
 
@@ -310,3 +312,49 @@ def test_picked_samples_meet_a_loose_target(tmp_path):
           f"octaves={p.octaves} decimate={p.decimate}: predicted {p.error:.4f}, measured "
           f"{rmse:.4f} against {CHECK_SPP} spp (its own noise ≤ {own:.4f})")
     assert rmse <= LOOSE_TARGET + own, (rmse, p)
+
+
+def test_a_capped_turbulence_keeps_its_mean():
+    """Dropping octaves through the plan adds their mean: the average of T over the terrain
+    stays that of the full octaves (within the sampling error), the cap removes detail only;
+    dropped without the mean (``keep_mean=False``) T is darker by exactly that mean."""
+    import numpy as np
+
+    from rtc_terrain.terrain_model import reference as ref
+    from rtc_terrain.terrain_model.plan import MEAN_ABS_NOISE, plan_turbulence
+
+    noise = NoiseParams(0.2, 0.8, 8, 0.6)
+    pts = np.random.default_rng(4).uniform(-300, 300, (200_000, 3)).astype(np.float32)
+    full = plan_turbulence(noise, np.zeros(3))
+    capped = plan_turbulence(noise, np.zeros(3), max_octaves=3)
+    dropped = plan_turbulence(noise, np.zeros(3), max_octaves=3, keep_mean=False)
+    assert capped.octaves == 3 and dropped.bias == 0
+    np.testing.assert_allclose(float(capped.bias),
+                               MEAN_ABS_NOISE * float(np.sum(full.amplitudes[3:])), rtol=1e-6)
+    t_full, t_cap, t_drop = (ref.turbulence(pts, t).mean() for t in (full, capped, dropped))
+    assert abs(t_cap - t_full) < 0.003 * t_full
+    assert t_full - t_drop == pytest.approx(float(capped.bias), rel=0.02)
+
+
+def test_image_octaves_footprint_caps_each_layer_through_plan_for():
+    from rtc_terrain.terrain_model import terrain
+    from rtc_terrain.terrain_model.errors import SceneValidationError
+    from rtc_terrain.terrain_model.scene import validate_scene
+    from rtc_terrain.terrain_model.scene_io import dumps_scene, load_scene, loads_scene
+
+    scene = load_scene(ROOT / "scenes" / "mountains_ii.toml")
+    scene.image.width = 64                      # coarse pixels: some octaves are sub-pixel
+    hm = terrain.load_terrain(scene)
+    full = terrain.plan_for(scene, hm)
+    scene.image.octaves = "footprint"
+    assert loads_scene(dumps_scene(scene)).image.octaves == "footprint"
+    capped = terrain.plan_for(scene, hm)
+    pairs = [(t, u) for a, b in zip(full.layers, capped.layers)
+             for t, u in zip(a.colour_turbulence, b.colour_turbulence) if t is not None]
+    fewer = [(t, u) for t, u in pairs if u.octaves < t.octaves]
+    assert fewer, "the footprint cap dropped nothing on Mountains II"
+    assert all(u.bias > 0 for _, u in fewer)
+    assert all(u.bias == 0 for t, u in pairs if u.octaves == t.octaves)
+    scene.image.octaves = "half"
+    with pytest.raises(SceneValidationError, match="image.octaves"):
+        validate_scene(scene)

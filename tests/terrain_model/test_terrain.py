@@ -83,13 +83,13 @@ def test_a_scene_with_erosion_loads_eroded_and_keeps_its_volume(tmp_path):
     from rtc_terrain.terrain_model import scene_io, terrain
     from rtc_terrain.terrain_model.erosion import volume_m3
 
-    text = (ROOT / "scenes" / "mountains.toml").read_text()
+    text = (ROOT / "scenes" / "desert.toml").read_text()
     text = text.replace("[terrain.generator]", "[terrain.erosion]\niterations = 60\n"
                         "thermal_iterations = 5\n\n[terrain.generator]", 1)
     (tmp_path / "eroded.toml").write_text(text)
     scene = scene_io.load_scene(tmp_path / "eroded.toml")
     assert scene.terrain.erosion.iterations == 60
-    plain = scene_io.load_scene(ROOT / "scenes" / "mountains.toml")
+    plain = scene_io.load_scene(ROOT / "scenes" / "desert.toml")
     before, after = terrain.load_terrain(plain), terrain.load_terrain(scene)
     assert after.heights.shape == before.heights.shape
     assert float(np.abs(after.heights - before.heights).max()) > 0.01

@@ -1,0 +1,67 @@
+"""The analysis fields as images for the terrain material (``terrain_model.terrain_fields``).
+
+One image per field the plan reads, named ``"RTC Field <name>"``: a one-channel float32
+TIFF of the samples (row 0 = north = the image's top) in the height-texture cache
+(``adaptive.cache_dir``, under its content hash, written atomically), loaded Non-Color;
+packed into the .blend unless the terrain is adaptive (a big DEM keeps the file). The
+material reads it with Image Texture *Linear* at the samples' texel centres
+(``material._MaterialBuilder.field``), i.e. bilinear interpolation of the samples — the
+reference's ``terrain_fields.sample_at``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import pathlib
+
+import bpy
+import numpy as np
+
+from ..terrain_model.atomic import atomic_output
+from ..terrain_model.heightmap import Heightmap
+from ..terrain_model.plan import ScenePlan
+from ..terrain_model.terrain_fields import compute_fields
+from ..terrain_model.tiff import write_tiff
+from .adaptive import cache_dir, heights_image
+
+__all__ = ["field_image_name", "field_texture", "ensure_field_images", "remove_field_images"]
+
+_F32 = np.float32
+_PREFIX = "RTC Field "
+
+
+def field_image_name(name: str) -> str:
+    return _PREFIX + name
+
+
+def field_texture(values: np.ndarray, name: str, folder=None) -> pathlib.Path:
+    """The one-channel float32 TIFF of ``values`` (rows, cols), written once under its
+    content hash; returns its path."""
+    folder = pathlib.Path(folder) if folder is not None else cache_dir()
+    v = np.ascontiguousarray(values, dtype=_F32)
+    digest = hashlib.sha256(f"rtc-field-v1 {name} {v.shape}".encode())
+    digest.update(v.tobytes())
+    path = folder / f"field-{name}-{v.shape[1]}x{v.shape[0]}-{digest.hexdigest()[:20]}.tif"
+    if path.is_file() and path.stat().st_size >= v.nbytes:
+        return path
+    folder.mkdir(parents=True, exist_ok=True)
+    with atomic_output(path, overwrite=True) as tmp:
+        write_tiff(tmp, v)
+    return path
+
+
+def ensure_field_images(plan: ScenePlan, heightmap: Heightmap, *, pack: bool = True) -> list:
+    """Make (or refresh) the image of every field ``plan`` reads; returns the images."""
+    images = []
+    for name, values in compute_fields(heightmap, plan.fields).items():
+        img = heights_image(field_image_name(name), field_texture(values, name))
+        if pack and img.packed_file is None:
+            img.pack()
+        images.append(img)
+    return images
+
+
+def remove_field_images(keep=()) -> None:
+    """Remove the field images not named in ``keep`` (a scene that no longer reads them)."""
+    for img in [i for i in bpy.data.images if i.name.startswith(_PREFIX) and i.name not in keep]:
+        bpy.data.images.remove(img)
