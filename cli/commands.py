@@ -54,6 +54,9 @@ def _render_arguments(p) -> None:
     quality.add_argument("--time-budget", type=positive_float, metavar="SECONDS",
                          help="the most samples whose render fits in SECONDS, predicted by the "
                               "probe (which runs first and is not counted)")
+    quality.add_argument("--quality", choices=("draft", "preview", "final"),
+                         help="a named target error: draft 0.04, preview 0.02, final 0.01 "
+                              "(as --max-error)")
     p.add_argument("--res", type=resolution, metavar="WxH", help="override image width/height")
     p.add_argument("--octaves", choices=("full", "footprint"),
                    help="override image.octaves: every noise octave, or per layer only those "
@@ -68,15 +71,21 @@ def _choose_quality(args, scene_spec, bpy_scene):
     ``image.time_budget_s``): probe, set the samples, say so; the choice or None."""
     from ..node_groups.probe import choose_samples
     from ..terrain_model.quality_probe import QualityError
+    from ..terrain_model.scene import QUALITY_LEVELS
 
     im = scene_spec.image
     from_cli = args.max_error is not None or args.time_budget is not None
-    if from_cli:
+    if getattr(args, "quality", None) is not None:
+        error, budget = QUALITY_LEVELS[args.quality], 0.0
+        options = (f"--quality {args.quality}", "--time-budget")
+        from_cli = True
+    elif from_cli:
         error, budget = args.max_error or 0.0, args.time_budget or 0.0
         options = ("--max-error", "--time-budget")
     elif args.samples is None:
-        error, budget = im.max_error, im.time_budget_s
-        options = ("image.max_error", "image.time_budget_s")
+        error, budget = im.target()
+        options = (f"image.quality {im.quality!r}" if im.quality != "custom"
+                   else "image.max_error", "image.time_budget_s")
     else:
         return None
     try:

@@ -105,6 +105,9 @@ def _farm_arguments(p) -> None:
     quality.add_argument("--time-budget", type=positive_float, metavar="SECONDS",
                          help="every task renders the most samples that fit in SECONDS "
                               "(its own probe; image.time_budget_s)")
+    quality.add_argument("--quality", choices=("draft", "preview", "final"),
+                         help="a named target error for every task (image.quality: draft "
+                              "0.04, preview 0.02, final 0.01)")
     p.add_argument("--res", type=resolution, metavar="WxH",
                    help="override image.width/height (for --tiles: the whole still)")
     p.add_argument("--format", choices=tuple(FORMATS),
@@ -138,9 +141,12 @@ def _plan(args):
     if args.samples is not None:
         overrides.append(("image.samples", args.samples))
     if args.max_error is not None:
-        overrides.append(("image.max_error", args.max_error))
+        overrides += [("image.quality", "custom"), ("image.max_error", args.max_error)]
     if args.time_budget is not None:
-        overrides.append(("image.time_budget_s", args.time_budget))
+        overrides += [("image.quality", "custom"), ("image.time_budget_s", args.time_budget)]
+    if getattr(args, "quality", None) is not None:
+        overrides += [("image.max_error", 0.0), ("image.time_budget_s", 0.0),
+                      ("image.quality", args.quality)]
     if args.res is not None:
         overrides += [("image.width", args.res[0]), ("image.height", args.res[1])]
     if args.camera_path and args.frames is None:

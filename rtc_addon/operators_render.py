@@ -262,15 +262,28 @@ class RTC_OT_render_image(bpy.types.Operator):
             target.cancel()
 
 
+def _image_target(im) -> tuple:
+    """(target error, time budget) of Render's settings: a named Quality's error, else the
+    Target Error / Time Budget fields."""
+    from ..terrain_model.scene import QUALITY_LEVELS
+
+    if im.quality in QUALITY_LEVELS:
+        return QUALITY_LEVELS[im.quality], 0.0
+    return float(im.max_error), float(im.time_budget_s)
+
+
 def apply_quality_target(op, context) -> None:
     """Render › Target Error / Time Budget: probe the built scene and set its samples
     (reported, and shown in the panel); nothing without a target. Raises RTCError."""
     from ..node_groups.probe import choose_samples
 
     im = context.scene.rtc.image
+    error, budget = _image_target(im)
     with progress(context, "probing the scene for its quality", 1):
-        choice = choose_samples(context.scene, float(im.max_error), float(im.time_budget_s),
-                                error_option="Target Error", budget_option="Time Budget")
+        choice = choose_samples(context.scene, error, budget,
+                                error_option="Target Error" if im.quality == "custom"
+                                else f"Quality {im.quality.title()}",
+                                budget_option="Time Budget")
     if choice is not None:
         context.window_manager.rtc_quality_prediction = (
             f"{choice.samples} samples: predicted {choice.seconds:.1f} s, "
@@ -290,9 +303,8 @@ class RTC_OT_predict_quality(bpy.types.Operator):
     def poll(cls, context):
         if not _scene_poll(cls, context, "predicting"):
             return False
-        im = context.scene.rtc.image
-        if not (im.max_error > 0 or im.time_budget_s > 0):
-            cls.poll_message_set("Set a Target Error or a Time Budget first")
+        if not any(v > 0 for v in _image_target(context.scene.rtc.image)):
+            cls.poll_message_set("Choose a Quality, or set a Target Error or a Time Budget")
             return False
         return True
 

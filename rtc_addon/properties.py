@@ -494,6 +494,13 @@ class RTC_ImageSettings(PropertyGroup):
                                  description="Render the most samples that fit in this many "
                                  "seconds, predicted by a short probe (0 = use Samples)",
                                  default=0.0, min=0.0, soft_max=600.0, precision=1)
+    quality: EnumProperty(name="Quality",
+                          items=[("custom", "Custom", "Samples, or the Target Error / Time "
+                                  "Budget below"),
+                                 ("draft", "Draft", "Target error 0.04 (RMSE, 8-bit sRGB)"),
+                                 ("preview", "Preview", "Target error 0.02"),
+                                 ("final", "Final", "Target error 0.01")],
+                          default="custom")
     octaves: EnumProperty(name="Octaves",
                           items=[("full", "Full", "Every noise octave"),
                                  ("footprint", "Footprint",

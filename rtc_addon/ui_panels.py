@@ -549,7 +549,7 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
         col.prop(im, "width", text="Resolution X")
         col.prop(im, "height", text="Y")
         col = layout.column(align=True)
-        targeted = im.max_error > 0 or im.time_budget_s > 0
+        targeted = im.quality != "custom" or im.max_error > 0 or im.time_budget_s > 0
         sub = col.column(align=True)
         sub.active = not targeted                 # a target chooses the samples itself
         sub.prop(im, "samples")
@@ -559,7 +559,9 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
         sub.active = not targeted
         sub.prop(im, "denoise")
         layout.prop(im, "octaves")
-        col = layout.column(align=True, heading="Quality")
+        layout.prop(im, "quality")
+        col = layout.column(align=True)
+        col.active = im.quality == "custom"
         col.prop(im, "max_error")
         col.prop(im, "time_budget_s")
         row = layout.row(align=True)

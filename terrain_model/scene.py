@@ -136,6 +136,21 @@ class ImageSpec:
     """"full": every noise octave; "footprint": per layer, the colour and bump octaves finer
     than a pixel at the nearest visible terrain are dropped, each dropped colour octave
     replaced by its mean (only detail goes, not brightness)."""
+    quality: str = "custom"
+    """"custom" (samples, or max_error / time_budget_s) or a named target error
+    (:data:`QUALITY_LEVELS`): "draft" 0.04, "preview" 0.02, "final" 0.01 — RMSE of the 8-bit
+    sRGB image against a converged render, met by the probe's choice of samples."""
+
+    def target(self) -> tuple:
+        """(max_error, time_budget_s) this image asks for: a named quality's error, else
+        its own fields (0 = none)."""
+        if self.quality in QUALITY_LEVELS:
+            return QUALITY_LEVELS[self.quality], 0.0
+        return float(self.max_error), float(self.time_budget_s)
+
+
+#: ``image.quality``: a name for a target error (RMSE, 8-bit sRGB, 0..1).
+QUALITY_LEVELS = {"draft": 0.04, "preview": 0.02, "final": 0.01}
 
 
 #: ``image.octaves``: every octave, or the footprint cap (dropped octaves keep their mean).
@@ -471,6 +486,11 @@ def validate_scene(scene: Scene, source: str | None = None) -> Scene:
         check.fail("image.time_budget_s", im.time_budget_s,
                    "is set together with image.max_error: choose one")
     check.choice("image.octaves", im.octaves, OCTAVE_MODES)
+    check.choice("image.quality", im.quality, ("custom",) + tuple(QUALITY_LEVELS))
+    if im.quality != "custom" and (im.max_error > 0 or im.time_budget_s > 0):
+        check.fail("image.quality", im.quality,
+                   "is set together with image.max_error or image.time_budget_s: choose one "
+                   "(quality = \"custom\" uses them)")
     e = scene.effects
     check.choice("effects.sky.kind", e.sky.kind, SKY_KINDS)
     check.non_negative("effects.sky.strength", e.sky.strength)

@@ -182,6 +182,23 @@ def test_render_to_a_target_error_and_a_time_budget(tmp_path):
 
 
 @pytest.mark.render
+def test_render_with_a_named_quality(tmp_path):
+    """--quality draft is the target error 0.04, as is [image] quality = "draft" (the
+    quality line names it); a scene with both quality and max_error is one error line."""
+    scene = write_scene(tmp_path, width=48, height=30)
+    proc = run_rtc("render", scene, "--out", tmp_path / "d.png", "--quality", "draft",
+                   cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("rtc: quality:")]
+    m = re.search(r"predicted [\d.]+ s, error ([\d.]+)$", lines[0])
+    assert m and float(m[1]) <= 0.04, lines
+    text = scene.read_text().replace("[image]", "[image]\nquality = \"draft\"\nmax_error = 0.02", 1)
+    (tmp_path / "both.toml").write_text(text)
+    proc = run_rtc("render", tmp_path / "both.toml", "--out", tmp_path / "x.png", cwd=tmp_path)
+    assert_one_line_error(proc, "image.quality", "choose one")
+
+
+@pytest.mark.render
 def test_render_tiny_scene(tmp_path):
     oiio = pytest.importorskip("OpenImageIO")
     scene = write_scene(tmp_path)

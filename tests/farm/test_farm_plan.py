@@ -604,6 +604,26 @@ def test_orphaned_render_removes_its_own_temporaries_and_no_one_elses(tmp_path):
     assert (entry["task"], entry["status"]) == ("frame_0001", "abandoned")
 
 
+def test_farm_quality_overrides_every_task(tmp_path):
+    """``--quality final`` sets image.quality in every task (and clears a scene's own
+    max_error / time budget); ``--max-error`` switches a named quality back to custom."""
+    from rtc_terrain.cli.args import Parser
+    from rtc_terrain.farm.cli import _farm_arguments, _plan
+
+    scene = write_scene(tmp_path)
+    p = Parser(prog="rtc farm")
+    _farm_arguments(p)
+    job = _plan(p.parse_args([str(scene), "--sweep", "sun.elevation_deg=30,40", "--out",
+                              str(tmp_path / "out"), "--quality", "final"]))
+    for t in job.tasks:
+        o = [tuple(x) for x in t.overrides]
+        assert ("image.quality", "final") in o and ("image.max_error", 0.0) in o
+    job = _plan(p.parse_args([str(scene), "--sweep", "sun.elevation_deg=30", "--out",
+                              str(tmp_path / "out2"), "--max-error", "0.02"]))
+    o = [tuple(x) for x in job.tasks[0].overrides]
+    assert ("image.quality", "custom") in o and ("image.max_error", 0.02) in o
+
+
 @pytest.mark.render
 def test_a_farm_task_renders_to_a_target_error(tmp_path):
     """``rtc farm --max-error E`` puts image.max_error into every task; the task probes its

@@ -319,3 +319,19 @@ def test_every_model_field_has_a_property():
             assert set(properties.COLOUR_PROPS) <= item_props
         elif f.name != "children":
             assert f.name in item_props, f.name
+
+
+def test_render_quality_draft_preview_final_are_target_errors(props):
+    """Render › Quality: a named target error for Predict and Render (the Target Error and
+    Time Budget fields then step aside); round trip through a scene file."""
+    from rtc_terrain.rtc_addon import operators_render
+
+    im = props.image
+    assert operators_render._image_target(im) == (0.0, 0.0)
+    assert not bpy.ops.rtc.predict_quality.poll()
+    for name, error in (("draft", 0.04), ("preview", 0.02), ("final", 0.01)):
+        im.quality = name
+        assert operators_render._image_target(im) == (error, 0.0)
+    assert convert.props_to_scene(props).image.quality == "final"
+    im.quality, im.max_error = "custom", 0.03
+    assert operators_render._image_target(im) == pytest.approx((0.03, 0.0))

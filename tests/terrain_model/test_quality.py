@@ -358,3 +358,23 @@ def test_image_octaves_footprint_caps_each_layer_through_plan_for():
     scene.image.octaves = "half"
     with pytest.raises(SceneValidationError, match="image.octaves"):
         validate_scene(scene)
+
+
+def test_named_quality_levels_are_target_errors():
+    from rtc_terrain.terrain_model.errors import SceneValidationError
+    from rtc_terrain.terrain_model.scene import QUALITY_LEVELS, ImageSpec, validate_scene
+    from rtc_terrain.terrain_model.scene_io import dumps_scene, load_scene, loads_scene
+
+    assert QUALITY_LEVELS == {"draft": 0.04, "preview": 0.02, "final": 0.01}
+    assert ImageSpec(quality="final").target() == (0.01, 0.0)
+    assert ImageSpec(max_error=0.03).target() == (0.03, 0.0)
+    assert ImageSpec(time_budget_s=5.0).target() == (0.0, 5.0)
+    scene = load_scene(ROOT / "scenes" / "desert.toml")
+    scene.image.quality = "preview"
+    assert loads_scene(dumps_scene(scene)).image.target() == (0.02, 0.0)
+    scene.image.quality = "best"
+    with pytest.raises(SceneValidationError, match="image.quality"):
+        validate_scene(scene)
+    scene.image.quality, scene.image.time_budget_s = "draft", 3.0
+    with pytest.raises(SceneValidationError, match="choose one"):
+        validate_scene(scene)
