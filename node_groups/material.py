@@ -21,6 +21,9 @@ tagged ``rtc_generated``; layer i is the i-th layer in pre-order):
     light), which the scene set-up arranges;
   - ``shading="unlit"``: ``RTC L<i> Unlit``, an Emission of Ct with strength 1,
     so the Combined pass shows the tree-resolved unlit colour (tests);
+* per analysis field the plan reads (``plan.fields``), ``RTC Field <name>``: its image
+  (``field_textures``) at the object position (:func:`field_lookup`), shared by every
+  Resolve group that reads it (AOV ``rtc_field_<name>``);
 * per non-root layer with limits, the mask M_L: ``RTC L<i> Resolve`` (an "RTC
   Resolve …" group), its crossover noise from ``RTC L<i> Cross T``; the
   effective mask ``RTC L<i> Eff`` = M_L × M_eff(parent) (Math Multiply; not

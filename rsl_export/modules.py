@@ -17,9 +17,12 @@ switched-off limit no test, a one-colour layer no colour turbulence; when no
 layer bumps, ``bump_mapping.h`` holds no code at all.
 
 Operation order follows ``terrain_model/reference.py`` exactly:
-``e0 = lower + rn``, ``e1 = upper + rn``; masks multiplied min height, max
-height, min slope, max slope; effective mask ``M_L · M_parent``;
-``result = mix(result, lit_L, M_eff)`` in pre-order.
+``e0 = lower + rn``, ``e1 = upper + rn`` (analysis limits: ``rn × NOISE_SCALE``);
+masks multiplied min height, max height, min slope, max slope, then the
+analysis limits in plan order (fields read by ``rtc_field``: bilinear point
+lookups of ``rtc_field_<name>.tex``; aspect by ``rtc_aspect_distance``);
+effective mask ``M_L · M_parent``; ``result = mix(result, lit_L, M_eff)`` in
+pre-order. A quality cap's dropped colour octaves are the constant ``…_BIAS``.
 """
 
 from __future__ import annotations
