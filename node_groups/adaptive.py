@@ -43,7 +43,7 @@ from ..terrain_model.tiff import write_tiff
 from .datablocks import active_output, link, new_node, tag
 
 __all__ = ["DICING_PX", "EXPERIMENTAL", "cache_dir", "scene_settings",
-           "height_texture", "heights_image", "set_adaptive_subdivision",
+           "cached_float_tiff", "height_texture", "heights_image", "set_adaptive_subdivision",
            "attach_displacement", "detach_displacement", "has_displacement"]
 
 #: Cycles' dicing rate for the final render: micropolygon edges of about this many pixels.
@@ -66,23 +66,32 @@ def cache_dir() -> pathlib.Path:
     return pathlib.Path(base) / "heights"
 
 
-def height_texture(heights: np.ndarray, folder=None) -> pathlib.Path:
-    """The one-channel float32 TIFF of z = heights − min (row 0 = north = the image's top),
-    written once (atomically) under its content hash; returns its path."""
+def cached_float_tiff(values: np.ndarray, stem: str, salt: str, offset: float | None = None,
+                      folder=None) -> pathlib.Path:
+    """The one-channel float32 TIFF of ``values`` − ``offset`` (row 0 = the image's top) in the
+    cache folder, named ``<stem>-<cols>x<rows>-<hash>.tif`` after ``salt`` and the values and
+    written once (atomically); returns its path."""
     folder = pathlib.Path(folder) if folder is not None else cache_dir()
-    h = np.ascontiguousarray(heights, dtype=_F32)
-    lo = _F32(h.min())
-    digest = hashlib.sha256()
-    digest.update(f"rtc-heights-v1 {h.shape} {float(lo)!r}".encode())
-    for r in range(0, h.shape[0], 1024):
-        digest.update(h[r:r + 1024].tobytes())
-    path = folder / f"heights-{h.shape[1]}x{h.shape[0]}-{digest.hexdigest()[:20]}.tif"
-    if path.is_file() and path.stat().st_size >= h.nbytes:
+    v = np.ascontiguousarray(values, dtype=_F32)
+    digest = hashlib.sha256(salt.encode())
+    for r in range(0, v.shape[0], 1024):
+        digest.update(v[r:r + 1024].tobytes())
+    path = folder / f"{stem}-{v.shape[1]}x{v.shape[0]}-{digest.hexdigest()[:20]}.tif"
+    if path.is_file() and path.stat().st_size >= v.nbytes:
         return path
     folder.mkdir(parents=True, exist_ok=True)
     with atomic_output(path, overwrite=True) as tmp:
-        write_tiff(tmp, h, offset=float(lo))
+        write_tiff(tmp, v, offset=offset)
     return path
+
+
+def height_texture(heights: np.ndarray, folder=None) -> pathlib.Path:
+    """The one-channel float32 TIFF of z = heights − min (row 0 = north = the image's top),
+    written once (atomically) under its content hash; returns its path."""
+    h = np.ascontiguousarray(heights, dtype=_F32)
+    lo = _F32(h.min())
+    return cached_float_tiff(h, "heights", f"rtc-heights-v1 {h.shape} {float(lo)!r}",
+                             offset=float(lo), folder=folder)
 
 
 def heights_image(name: str, path) -> "bpy.types.Image":

@@ -11,22 +11,18 @@ reference's ``terrain_fields.sample_at``.
 
 from __future__ import annotations
 
-import hashlib
 import pathlib
 
 import bpy
 import numpy as np
 
-from ..terrain_model.atomic import atomic_output
 from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.plan import ScenePlan
 from ..terrain_model.terrain_fields import compute_fields
-from ..terrain_model.tiff import write_tiff
-from .adaptive import cache_dir, heights_image
+from .adaptive import cached_float_tiff, heights_image
 
 __all__ = ["field_image_name", "field_texture", "ensure_field_images", "remove_field_images"]
 
-_F32 = np.float32
 _PREFIX = "RTC Field "
 
 
@@ -36,18 +32,9 @@ def field_image_name(name: str) -> str:
 
 def field_texture(values: np.ndarray, name: str, folder=None) -> pathlib.Path:
     """The one-channel float32 TIFF of ``values`` (rows, cols), written once under its
-    content hash; returns its path."""
-    folder = pathlib.Path(folder) if folder is not None else cache_dir()
-    v = np.ascontiguousarray(values, dtype=_F32)
-    digest = hashlib.sha256(f"rtc-field-v1 {name} {v.shape}".encode())
-    digest.update(v.tobytes())
-    path = folder / f"field-{name}-{v.shape[1]}x{v.shape[0]}-{digest.hexdigest()[:20]}.tif"
-    if path.is_file() and path.stat().st_size >= v.nbytes:
-        return path
-    folder.mkdir(parents=True, exist_ok=True)
-    with atomic_output(path, overwrite=True) as tmp:
-        write_tiff(tmp, v)
-    return path
+    content hash (``adaptive.cached_float_tiff``); returns its path."""
+    v = np.asarray(values)
+    return cached_float_tiff(v, f"field-{name}", f"rtc-field-v1 {name} {v.shape}", folder=folder)
 
 
 def ensure_field_images(plan: ScenePlan, heightmap: Heightmap, *, pack: bool = True) -> list:

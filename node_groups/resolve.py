@@ -36,8 +36,11 @@ switched-off limit is not in the plan and produces no nodes and no sockets.
 
 from __future__ import annotations
 
+import math
+
 import bpy
 
+from ..terrain_model.layers import FIELD_UNITS
 from .datablocks import (FLOAT, PREFIX, VECTOR, ensure_interface, get_or_create_node_group, inp,
                          link, new_node, out, socket)
 
@@ -50,8 +53,11 @@ LABELS = {kind: " ".join(w.capitalize() for w in kind.split("_")) for kind in TO
 QUANTITY_INPUTS = {"height": "Height", "slope": "Slope", "flow": "Flow",
                    "curvature": "Curvature", "exposure": "Exposure", "deposition": "Deposition"}
 _QUANTITY_HELP = {"height": "Metres above the lowest point", "slope": "Degrees",
-                  "flow": "log10 of the cells drained", "curvature": "1/m, convex positive",
-                  "exposure": "Sky-view factor 0..1", "deposition": "Metres laid down by erosion"}
+                  **{q: unit[0].upper() + unit[1:] for q, unit in FIELD_UNITS.items()}}
+
+
+#: degrees(x) = x · this (the reference's factor, rounded to float32 by the socket).
+DEG_PER_RAD = math.degrees(1.0)
 
 
 def _scaled_noise(term) -> bool:
@@ -120,8 +126,9 @@ def _aspect_distance(tree, gin, term, tok, x0, y):
     link(tree, gin.outputs["Normal"], sep.inputs[0])
     nx, ny = sep.outputs["X"], sep.outputs["Y"]
 
-    def math(op, a, b, label, dx):
-        n = new_node(tree, "ShaderNodeMath", f"{tok} {label}", (x0 + dx, y), operation=op)
+    def op(operation, a, b, label, dx):
+        n = new_node(tree, "ShaderNodeMath", f"{tok} {label}", (x0 + dx, y),
+                     operation=operation)
         for sock, v in ((n.inputs[0], a), (n.inputs[1], b)):
             if isinstance(v, bpy.types.NodeSocket):
                 link(tree, v, sock)
@@ -129,13 +136,13 @@ def _aspect_distance(tree, gin, term, tok, x0, y):
                 sock.default_value = float(v)
         return n.outputs[0]
 
-    s = math("SUBTRACT", math("MULTIPLY", nx, cos_c, "nx cos", 40),
-             math("MULTIPLY", ny, sin_c, "ny sin", 60), "s", 80)
-    k = math("ADD", math("MULTIPLY", nx, sin_c, "nx sin", 100),
-             math("MULTIPLY", ny, cos_c, "ny cos", 120), "k", 140)
-    k = math("SUBTRACT", k, float(ASPECT_FLAT_EPSILON), "k-eps", 160)
-    a = math("ARCTAN2", math("ABSOLUTE", s, 0.0, "|s|", 180), k, "atan2", 200)
-    return math("MULTIPLY", a, float(180.0 / 3.141592653589793), "degrees", 220)
+    s = op("SUBTRACT", op("MULTIPLY", nx, cos_c, "nx cos", 40),
+           op("MULTIPLY", ny, sin_c, "ny sin", 60), "s", 80)
+    k = op("ADD", op("MULTIPLY", nx, sin_c, "nx sin", 100),
+           op("MULTIPLY", ny, cos_c, "ny cos", 120), "k", 140)
+    k = op("SUBTRACT", k, float(ASPECT_FLAT_EPSILON), "k-eps", 160)
+    a = op("ARCTAN2", op("ABSOLUTE", s, 0.0, "|s|", 180), k, "atan2", 200)
+    return op("MULTIPLY", a, DEG_PER_RAD, "degrees", 220)
 
 
 def build_resolve_group(terms, has_noise: bool) -> bpy.types.ShaderNodeTree:

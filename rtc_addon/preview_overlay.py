@@ -36,7 +36,8 @@ from ..terrain_model.layers import iter_preorder
 from ..terrain_model.plan import plan_scene
 from ..terrain_model.preview import CoverageCache, coverage_overlay
 from ..terrain_model.heightmap import Heightmap
-from ..terrain_model.reference import aspect_distance, grid_points_normals, mask_term, turbulence
+from ..terrain_model.reference import (aspect_distance, grid_points_normals, mask_term,
+                                      term_noise, turbulence)
 from ..terrain_model.terrain_fields import compute_fields
 from ..node_groups.field_textures import field_image_name
 from .convert import props_to_root
@@ -237,9 +238,7 @@ def _term_factor(term, x, rn):
     if not term.rising:
         full = (np.float32(1.0) - full).astype(np.float32)
     if idx.size:
-        if term.noise_scale != 1.0:
-            values = (values * term.noise_scale).astype(np.float32)
-        full[idx] = mask_term(term, x[idx], values)
+        full[idx] = mask_term(term, x[idx], term_noise(term, values))
     return full
 
 

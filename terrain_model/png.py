@@ -12,6 +12,20 @@ import numpy as np
 from .atomic import write_bytes
 
 
+def _chunk(tag: bytes, data: bytes) -> bytes:
+    return (struct.pack(">I", len(data)) + tag + data
+            + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
+
+
+def _png(cols: int, rows: int, depth: int, colour_type: int, filtered: np.ndarray,
+         level: int) -> bytes:
+    """A PNG of the filtered scanlines ``filtered`` (rows, 1 + row bytes: each row's filter
+    byte first)."""
+    header = struct.pack(">IIBBBBB", cols, rows, depth, colour_type, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", header)
+            + _chunk(b"IDAT", zlib.compress(filtered.tobytes(), level)) + _chunk(b"IEND", b""))
+
+
 def encode_png(rgb: np.ndarray) -> bytes:
     """uint8 (rows, cols, 3) → PNG bytes."""
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
@@ -19,14 +33,7 @@ def encode_png(rgb: np.ndarray) -> bytes:
         raise ValueError(f"expected (rows, cols, 3) uint8, got {rgb.shape}")
     rows, cols, _ = rgb.shape
     raw = np.concatenate([np.zeros((rows, 1), np.uint8), rgb.reshape(rows, cols * 3)], axis=1)
-
-    def chunk(tag, data):
-        return (struct.pack(">I", len(data)) + tag + data
-                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
-
-    header = struct.pack(">IIBBBBB", cols, rows, 8, 2, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-            + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + chunk(b"IEND", b""))
+    return _png(cols, rows, 8, 2, raw, 6)
 
 
 def write_png(path, rgb: np.ndarray, overwrite: bool = True) -> pathlib.Path:
@@ -45,14 +52,7 @@ def encode_png_grey16(grey: np.ndarray, level: int = 6) -> bytes:
     up = raw.copy()
     up[1:] -= raw[:-1]                                  # filter 2 (Up), bytes mod 256
     filtered = np.concatenate([np.full((rows, 1), 2, np.uint8), up], axis=1)
-
-    def chunk(tag, data):
-        return (struct.pack(">I", len(data)) + tag + data
-                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
-
-    header = struct.pack(">IIBBBBB", cols, rows, 16, 0, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-            + chunk(b"IDAT", zlib.compress(filtered.tobytes(), level)) + chunk(b"IEND", b""))
+    return _png(cols, rows, 16, 0, filtered, level)
 
 
 def write_png_grey16(path, grey: np.ndarray, overwrite: bool = True) -> pathlib.Path:

@@ -8,7 +8,7 @@ import numpy as np
 from .colour import linear_to_srgb
 from .plan import ScenePlan
 from .reference import (LightingSetup, effective_masks, evaluate, mask_term, slope_degrees,
-                        term_values, turbulence)
+                        term_noise, term_values, turbulence)
 
 PREVIEW_RED = np.array([230, 30, 30], np.float32)
 PREVIEW_ORANGE = np.array([255, 150, 20], np.float32)
@@ -64,9 +64,7 @@ class CoverageCache:
         m = None
         for term in lp.mask_terms:
             x = term_values(term, self.heights, self.slopes, self.normals, self.fields)
-            trn = rn if rn is None or term.noise_scale == 1.0 else \
-                (rn * term.noise_scale).astype(np.float32)
-            f = mask_term(term, x, trn)
+            f = mask_term(term, x, term_noise(term, rn))
             m = f if m is None else (m * f).astype(np.float32)
         return m
 

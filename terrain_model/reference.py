@@ -111,6 +111,14 @@ def term_values(term: MaskTerm, heights, slopes, normals=None, fields=None) -> n
     return np.asarray(fields[term.quantity], dtype=_F32)
 
 
+def term_noise(term: MaskTerm, rn):
+    """The crossover noise as ``term`` adds it to its edges: rn × ``noise_scale`` (rn itself
+    for height and slope, whose scale is 1; None without noise)."""
+    if rn is None or term.noise_scale == 1.0:
+        return rn
+    return (rn * term.noise_scale).astype(_F32)
+
+
 def layer_mask(lp: LayerPlan, points, heights, slopes, normals=None, fields=None) -> np.ndarray:
     """The layer's own mask M_L (spec §4.3), float32 (...). 1 where it has no limits.
 
@@ -123,10 +131,7 @@ def layer_mask(lp: LayerPlan, points, heights, slopes, normals=None, fields=None
     m = None
     for term in lp.mask_terms:
         x = term_values(term, heights, slopes, normals, fields)
-        trn = rn
-        if rn is not None and term.noise_scale != 1.0:
-            trn = (rn * term.noise_scale).astype(_F32)
-        f = mask_term(term, x, trn)
+        f = mask_term(term, x, term_noise(term, rn))
         m = f if m is None else (m * f).astype(_F32)
     return m
 
