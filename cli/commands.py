@@ -50,14 +50,22 @@ def _render_arguments(p) -> None:
     quality.add_argument("--max-error", type=positive_float, metavar="E",
                          help="the fewest samples whose RMSE against a converged render "
                               "(8-bit sRGB, 0..1; 1/255 = 0.0039) is at most E, predicted by a "
-                              "short probe of this scene (denoiser and adaptive sampling off)")
+                              "short probe of this scene; with image.denoise on, a denoised "
+                              "setting when the probe predicts it cheaper (adaptive sampling "
+                              "off)")
     quality.add_argument("--time-budget", type=positive_float, metavar="SECONDS",
-                         help="the most samples whose render fits in SECONDS, predicted by the "
+                         help="the most accurate setting (samples, the denoiser with "
+                              "image.denoise on) whose render fits in SECONDS, predicted by the "
                               "probe (which runs first and is not counted)")
     quality.add_argument("--quality", choices=("draft", "preview", "final"),
                          help="a named target error: draft 0.04, preview 0.02, final 0.01 "
                               "(as --max-error)")
     p.add_argument("--res", type=resolution, metavar="WxH", help="override image width/height")
+    p.add_argument("--engine", choices=("cycles", "eevee", "auto"),
+                   help="override image.engine: Cycles, EEVEE (the same node groups; its "
+                        "samples are EEVEE's), or auto: with a target (--max-error, "
+                        "--time-budget, --quality) the probe measures EEVEE too and takes it "
+                        "where it predicts it cheaper or more accurate; without one, Cycles")
     p.add_argument("--octaves", choices=("full", "footprint"),
                    help="override image.octaves: every noise octave, or per layer only those "
                         "not finer than a pixel at the nearest terrain (the dropped colour "
@@ -90,7 +98,7 @@ def _choose_quality(args, scene_spec, bpy_scene):
         return None
     try:
         choice = choose_samples(bpy_scene, error, budget, error_option=options[0],
-                                budget_option=options[1])
+                                budget_option=options[1], engine=im.engine)
     except QualityError as err:
         if from_cli:                            # the command line's own options
             raise UsageError(str(err)) from None
@@ -113,6 +121,8 @@ def run_render(args) -> int:
     scene_spec = load_scene(args.scene)          # RTCError → one line
     if args.octaves is not None:
         scene_spec.image.octaves = args.octaves
+    if args.engine is not None:
+        scene_spec.image.engine = args.engine
 
     from ..node_groups.build import build_scene
     from ..node_groups.render_file import fresh_scene, render_to_file, save_blend
@@ -125,7 +135,9 @@ def run_render(args) -> int:
     r = bpy_scene.render
     say(f"built {scene_spec.name!r}: terrain {hm.cols}×{hm.rows} at {hm.cell_text}, "
         f"{len(result.plan.layers)} layers, {r.resolution_x}×{r.resolution_y} px, "
-        f"{bpy_scene.cycles.samples} samples ({time.monotonic() - t0:.1f} s)")
+        + (f"EEVEE, {bpy_scene.eevee.taa_render_samples} samples"
+           if bpy_scene.render.engine != "CYCLES" else f"{bpy_scene.cycles.samples} samples")
+        + f" ({time.monotonic() - t0:.1f} s)")
     capped = [lp.name for lp in result.plan.layers
               if any(t is not None and t.bias != 0 for t in lp.colour_turbulence)]
     if scene_spec.image.octaves == "footprint":

@@ -108,6 +108,9 @@ def _farm_arguments(p) -> None:
     quality.add_argument("--quality", choices=("draft", "preview", "final"),
                          help="a named target error for every task (image.quality: draft "
                               "0.04, preview 0.02, final 0.01)")
+    p.add_argument("--engine", choices=("cycles", "eevee", "auto"),
+                   help="override image.engine in every task (auto: with a target, each task's "
+                        "probe measures EEVEE too)")
     p.add_argument("--res", type=resolution, metavar="WxH",
                    help="override image.width/height (for --tiles: the whole still)")
     p.add_argument("--format", choices=tuple(FORMATS),
@@ -147,6 +150,8 @@ def _plan(args):
     if getattr(args, "quality", None) is not None:
         overrides += [("image.max_error", 0.0), ("image.time_budget_s", 0.0),
                       ("image.quality", args.quality)]
+    if getattr(args, "engine", None) is not None:
+        overrides.append(("image.engine", args.engine))
     if args.res is not None:
         overrides += [("image.width", args.res[0]), ("image.height", args.res[1])]
     if args.camera_path and args.frames is None:

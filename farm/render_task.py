@@ -211,7 +211,7 @@ def render_payload(payload: dict, *, watch: ParentWatch | None = None) -> dict:
     from ..node_groups.probe import choose_samples
 
     # a target error or time budget: this task's own probe (of its tile, with its threads)
-    choice = choose_samples(bpy_scene, *scene.image.target())
+    choice = choose_samples(bpy_scene, *scene.image.target(), engine=scene.image.engine)
     progress = RenderProgress(out=io.StringIO(), tick_s=3600.0)
     size = _expected_size(payload, scene)
 

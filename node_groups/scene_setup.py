@@ -50,6 +50,7 @@ from ..terrain_model.effects import SKY_MEAN_RADIANCE, SkyPlan, sky_background_s
 from ..terrain_model.heightmap import Heightmap, terrain_height_at
 from ..terrain_model.terrain import sun_direction
 from .datablocks import tag
+from .engines import use_engine
 from .effects import SKY_MAP_RESOLUTION, add_horizon_haze, add_sky
 from .objects import get_or_create_object
 
@@ -57,7 +58,7 @@ from .objects import get_or_create_object
 sun_direction_of = sun_direction
 
 __all__ = ["setup_camera", "setup_sun", "setup_world", "setup_render", "camera_matrix_local",
-           "CAMERA_NAME", "SUN_NAME", "WORLD_NAME", "DIFFUSE_BOUNCES"]
+           "use_denoiser", "denoiser_available", "CAMERA_NAME", "SUN_NAME", "WORLD_NAME", "DIFFUSE_BOUNCES"]
 
 CAMERA_NAME = "RTC Camera"
 SUN_NAME = "RTC Sun"
@@ -284,7 +285,22 @@ def _set(obj, attr, value) -> None:
         setattr(obj, attr, value)
 
 
-def _denoiser_available(cycles, wanted: str) -> bool:
+def use_denoiser(cycles, on: bool) -> bool:
+    """Cycles' final-render denoiser on (OpenImageDenoise, albedo + normal passes, accurate
+    prefilter, CPU) or off; False when asked for but not in this build (then off)."""
+    on = bool(on) and denoiser_available(cycles)
+    cycles.use_denoising = on
+    if on:
+        cycles.denoiser = "OPENIMAGEDENOISE"
+        _set(cycles, "denoising_input_passes", "RGB_ALBEDO_NORMAL")
+        _set(cycles, "denoising_prefilter", "ACCURATE")
+        _set(cycles, "denoising_quality", "HIGH")
+        _set(cycles, "denoising_use_gpu", False)
+    return on
+
+
+def denoiser_available(cycles, wanted: str = "OPENIMAGEDENOISE") -> bool:
+    """Whether this Cycles build has the ``wanted`` denoiser."""
     try:
         items = cycles.bl_rna.properties["denoiser"].enum_items
         if any(i.identifier == wanted for i in items):
@@ -363,18 +379,9 @@ def setup_render(scene_spec, bpy_scene=None, *, samples: int | None = None,
     c.seed = int(im.seed)
     c.use_animated_seed = False
     _set(c, "sample_offset", 0)
-    use_denoise = bool(im.denoise)
-    if use_denoise and not _denoiser_available(c, "OPENIMAGEDENOISE"):
+    if not use_denoiser(c, bool(im.denoise)) and im.denoise:
         warnings.append("image.denoise: OpenImageDenoise is not available in this build; "
                         "rendering without denoising")
-        use_denoise = False
-    c.use_denoising = use_denoise
-    if use_denoise:
-        c.denoiser = "OPENIMAGEDENOISE"
-        _set(c, "denoising_input_passes", "RGB_ALBEDO_NORMAL")
-        _set(c, "denoising_prefilter", "ACCURATE")
-        _set(c, "denoising_quality", "HIGH")
-        _set(c, "denoising_use_gpu", False)
     _set(c, "use_preview_denoising", False)
 
     # light paths: what a diffuse terrain under a sun needs
@@ -408,6 +415,8 @@ def setup_render(scene_spec, bpy_scene=None, *, samples: int | None = None,
     c.filter_width = 1.5
     _set(c, "use_auto_tile", True)
     _set(c, "tile_size", 2048)
+    if im.engine == "eevee":                  # the same nodes in EEVEE, its samples = image's
+        use_engine(bpy_scene, "eevee", spp)
 
     # colour management: Standard sRGB (faithful colours)
     vs = bpy_scene.view_settings

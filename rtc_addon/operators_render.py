@@ -283,11 +283,9 @@ def apply_quality_target(op, context) -> None:
         choice = choose_samples(context.scene, error, budget,
                                 error_option="Target Error" if im.quality == "custom"
                                 else f"Quality {im.quality.title()}",
-                                budget_option="Time Budget")
+                                budget_option="Time Budget", engine=im.engine)
     if choice is not None:
-        context.window_manager.rtc_quality_prediction = (
-            f"{choice.samples} samples: predicted {choice.seconds:.1f} s, "
-            f"error {choice.error:.4f}")
+        context.window_manager.rtc_quality_prediction = choice.short()
         op.report({"INFO"}, f"Quality: {choice.describe()}")
 
 

@@ -481,7 +481,11 @@ class RTC_ImageSettings(PropertyGroup):
     height: IntProperty(name="Height", default=480, min=1, max=65536, soft_max=8192)
     samples: IntProperty(name="Samples", default=32, min=1, max=1 << 20, soft_max=4096)
     seed: IntProperty(name="Seed", default=0, min=0, max=2**31 - 1)
-    denoise: BoolProperty(name="Denoise", default=True)
+    denoise: BoolProperty(name="Denoise", default=True,
+                          description="OpenImageDenoise on the final render; with a Quality, "
+                          "Target Error or Time Budget: the probe measures the denoiser too and "
+                          "uses it where it predicts it cheaper (error) or more accurate "
+                          "(budget)")
     adaptive_threshold: FloatProperty(name="Noise Threshold",
                                       description="Adaptive sampling threshold (0 = off)",
                                       default=0.0, min=0.0, soft_max=1.0, precision=4)
@@ -501,6 +505,15 @@ class RTC_ImageSettings(PropertyGroup):
                                  ("preview", "Preview", "Target error 0.02"),
                                  ("final", "Final", "Target error 0.01")],
                           default="custom")
+    engine: EnumProperty(name="Engine",
+                         items=[("cycles", "Cycles", "Path tracing (the reference)"),
+                                ("eevee", "EEVEE", "The same node groups in EEVEE (fast on a "
+                                 "GPU; its own approximation of the lighting); Samples are "
+                                 "EEVEE's render samples"),
+                                ("auto", "Automatic", "With a Quality, Target Error or Time "
+                                 "Budget the probe measures EEVEE too and takes it where it "
+                                 "predicts it cheaper or more accurate; otherwise Cycles")],
+                         default="cycles")
     octaves: EnumProperty(name="Octaves",
                           items=[("full", "Full", "Every noise octave"),
                                  ("footprint", "Footprint",

@@ -555,9 +555,8 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
         sub.prop(im, "samples")
         sub.prop(im, "adaptive_threshold")
         col.prop(im, "seed")
-        sub = layout.column()
-        sub.active = not targeted
-        sub.prop(im, "denoise")
+        layout.prop(im, "denoise")                # with a target: the denoiser may be chosen
+        layout.prop(im, "engine")
         layout.prop(im, "octaves")
         layout.prop(im, "quality")
         col = layout.column(align=True)

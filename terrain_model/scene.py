@@ -128,7 +128,8 @@ class ImageSpec:
     max_error: float = 0.0
     """> 0: render the fewest samples whose RMSE against a converged render (8-bit sRGB,
     0..1) is at most this, predicted by a probe of the scene (``quality_probe``); replaces
-    ``samples`` (denoiser and adaptive sampling off). 0 = use ``samples``."""
+    ``samples`` (adaptive sampling off; with ``denoise`` on, a denoised setting when the
+    probe predicts it cheaper). 0 = use ``samples``."""
     time_budget_s: float = 0.0
     """> 0: render the most samples that fit in this many seconds (probe-predicted);
     0 = use ``samples``. At most one of max_error and time_budget_s."""
@@ -136,6 +137,10 @@ class ImageSpec:
     """"full": every noise octave; "footprint": per layer, the colour and bump octaves finer
     than a pixel at the nearest visible terrain are dropped, each dropped colour octave
     replaced by its mean (only detail goes, not brightness)."""
+    engine: str = "cycles"
+    """"cycles", "eevee" (``samples`` are then EEVEE's render samples), or "auto": with a
+    target (quality, max_error, time_budget_s) the probe measures EEVEE too and takes it
+    where it predicts it cheaper (error) or more accurate (budget); without one, Cycles."""
     quality: str = "custom"
     """"custom" (samples, or max_error / time_budget_s) or a named target error
     (:data:`QUALITY_LEVELS`): "draft" 0.04, "preview" 0.02, "final" 0.01 — RMSE of the 8-bit
@@ -153,6 +158,8 @@ class ImageSpec:
 QUALITY_LEVELS = {"draft": 0.04, "preview": 0.02, "final": 0.01}
 
 
+#: ``image.engine``: Cycles, EEVEE, or whichever a quality target's probe predicts best.
+ENGINES = ("cycles", "eevee", "auto")
 #: ``image.octaves``: every octave, or the footprint cap (dropped octaves keep their mean).
 OCTAVE_MODES = ("full", "footprint")
 SKY_KINDS = ("colour", "physical")
@@ -487,6 +494,7 @@ def validate_scene(scene: Scene, source: str | None = None) -> Scene:
                    "is set together with image.max_error: choose one")
     check.choice("image.octaves", im.octaves, OCTAVE_MODES)
     check.choice("image.quality", im.quality, ("custom",) + tuple(QUALITY_LEVELS))
+    check.choice("image.engine", im.engine, ENGINES)
     if im.quality != "custom" and (im.max_error > 0 or im.time_budget_s > 0):
         check.fail("image.quality", im.quality,
                    "is set together with image.max_error or image.time_budget_s: choose one "

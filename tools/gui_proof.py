@@ -185,6 +185,17 @@ def step_conditions_shot(win, area):
     return 1.0
 
 
+def step_predict(win, area):
+    """Render › Quality Draft, then Predict: the probe's choice shows in the panel before
+    Render is pressed (a small image, so the probe takes seconds)."""
+    im = bpy.context.scene.rtc.image
+    im.width, im.height, im.quality = 160, 100, "draft"
+    with bpy.context.temp_override(window=win, area=area):
+        say("predict", bpy.ops.rtc.predict_quality())
+    say("prediction", bpy.context.window_manager.rtc_quality_prediction)
+    return 1.0
+
+
 def step_render_panel_shot(win, area):
     shot("sidebar-render.png")
     return 0.2
@@ -226,7 +237,7 @@ def step_analysis_shot(win, area):
 
 STEPS = [step_new_scene, step_tab, step_sidebar_shot, step_import, step_import_shot,
          step_camera_shot, step_render, step_wait_render, step_render_shot, step_coverage,
-         step_coverage_shot, step_scroll_to_conditions, step_conditions_shot,
+         step_coverage_shot, step_scroll_to_conditions, step_conditions_shot, step_predict,
          step_render_panel_shot, step_analysis, step_open_analysis,
          step_scroll_analysis, step_analysis_shot]
 

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from rtc_terrain.cli import args as cli_args  # noqa: E402
@@ -103,6 +104,8 @@ def no_temp_files(folder: pathlib.Path):
     (["render", "x.toml", "--out", "o.png", "--time-budget", "-3"], "'-3' must be > 0"),
     (["render", "x.toml", "--out", "o.png", "--samples", "4", "--max-error", "0.01"],
      "not allowed with argument --samples"),
+    (["render", "x.toml", "--out", "o.png", "--engine", "workbench"],
+     "--engine: invalid choice: 'workbench'"),
     (["frobnicate"], "frobnicate"),
 ])
 def test_usage_errors_are_one_line(argv, needle, capsys, tmp_path, monkeypatch):
@@ -172,13 +175,71 @@ def test_render_to_a_target_error_and_a_time_budget(tmp_path):
     assert len(lines) == 2, proc.stdout
     m = re.search(r"probe [\d.]+ s .*; (\d+) samples, adaptive sampling off, denoiser off, full "
                   r"octaves; predicted ([\d.]+) s, error ([\d.]+)$", lines[0])
-    assert m and float(m[3]) <= 0.03, lines[0]
+    assert m and float(m[3]) <= 0.03 and "denoised" not in lines[0], lines[0]
     assert re.fullmatch(r"rtc: quality: rendered in [\d.]+ s \(predicted [\d.]+ s\)", lines[1])
     assert (tmp_path / "e.png").is_file() and no_temp_files(tmp_path) == []
+    # image.denoise on: the probe measures the denoiser too, and the choice may take it
+    den = write_scene(tmp_path, "den.toml", width=48, height=30)
+    den.write_text(den.read_text().replace("denoise = false", "denoise = true", 1))
+    proc = run_rtc("render", den, "--out", tmp_path / "d.png", "--max-error", "0.03",
+                   cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("rtc: quality:"))
+    m = re.search(r"; denoised 2/8 samples: error [\d.]+/[\d.]+, \+[\d.]+ s\); (\d+) samples, "
+                  r"adaptive sampling off, denoiser (off|on \(OpenImageDenoise, albedo \+ "
+                  r"normal\)), full octaves; predicted [\d.]+ s, error ([\d.]+)$", line)
+    assert m and float(m[3]) <= 0.03, line
     proc = run_rtc("render", scene, "--out", tmp_path / "b.png", "--time-budget", "0.001",
                    cwd=tmp_path)
     assert_one_line_error(proc, "--time-budget 0.001", "one sample already takes")
     assert not (tmp_path / "b.png").exists()
+
+
+def _eevee_unavailable(proc) -> str | None:
+    """Why EEVEE could not render here (no OpenGL/EGL context for the bpy module), or None."""
+    text = proc.stdout + proc.stderr
+    for mark in ("GPU", "OpenGL", "EGL", "GHOST", "context"):
+        if proc.returncode != 0 and mark in text:
+            return (f"EEVEE needs an OpenGL context, which this machine's bpy could not make "
+                    f"({mark!r} in its output); run on a machine with a GPU or Mesa's EGL")
+    return None
+
+
+@pytest.mark.render
+@pytest.mark.skipif(os.environ.get("RTC_TEST_EEVEE") != "1",
+                    reason="EEVEE renders: without a GPU the bpy module runs EEVEE through "
+                           "software OpenGL, minutes per render (shader compilation); set "
+                           "RTC_TEST_EEVEE=1 to run them (on a GPU machine: seconds)")
+def test_render_with_eevee_and_the_automatic_engine(tmp_path):
+    """--engine eevee renders the same node groups in EEVEE (the built line names it; a
+    finite picture); --engine auto with a target measures EEVEE in the probe and says so."""
+    oiio = pytest.importorskip("OpenImageIO")
+    scene = write_scene(tmp_path, width=32, height=20, samples=2)
+    proc = run_rtc("render", scene, "--out", tmp_path / "v.png", "--engine", "eevee",
+                   cwd=tmp_path, timeout=900)
+    why = _eevee_unavailable(proc)
+    if why:
+        pytest.skip(why)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert re.search(r"rtc: built .* 32×20 px, EEVEE, 2 samples", proc.stdout), proc.stdout
+    img = oiio.ImageInput.open(str(tmp_path / "v.png"))
+    try:
+        pixels = img.read_image(oiio.FLOAT)
+    finally:
+        img.close()
+    assert np.isfinite(pixels).all() and 0.02 < float(pixels[..., :3].mean()) < 0.98
+    proc = run_rtc("render", scene, "--out", tmp_path / "a.png", "--engine", "auto",
+                   "--max-error", "0.05", cwd=tmp_path, timeout=900)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("rtc: quality:"))
+    m = re.search(r"; EEVEE 16 samples: ([\d.]+) s, error ([\d.]+)\); (EEVEE|\d+ samples)", line)
+    assert m, line
+    ev_s, ev_err = float(m[1]), float(m[2])
+    predicted = float(re.search(r"predicted ([\d.]+) s, error", line)[1])
+    if m[3] == "EEVEE":               # taken: it meets the target (with the margin), its time
+        assert ev_err <= 0.05 / 1.1 + 5e-5 and predicted == ev_s, line
+    else:                             # not taken: it misses the target or is not faster
+        assert ev_err > 0.05 / 1.1 - 5e-5 or ev_s >= predicted - 0.05, line
 
 
 @pytest.mark.render

@@ -606,7 +606,8 @@ def test_orphaned_render_removes_its_own_temporaries_and_no_one_elses(tmp_path):
 
 def test_farm_quality_overrides_every_task(tmp_path):
     """``--quality final`` sets image.quality in every task (and clears a scene's own
-    max_error / time budget); ``--max-error`` switches a named quality back to custom."""
+    max_error / time budget); ``--max-error`` switches a named quality back to custom;
+    ``--engine`` sets image.engine."""
     from rtc_terrain.cli.args import Parser
     from rtc_terrain.farm.cli import _farm_arguments, _plan
 
@@ -619,9 +620,11 @@ def test_farm_quality_overrides_every_task(tmp_path):
         o = [tuple(x) for x in t.overrides]
         assert ("image.quality", "final") in o and ("image.max_error", 0.0) in o
     job = _plan(p.parse_args([str(scene), "--sweep", "sun.elevation_deg=30", "--out",
-                              str(tmp_path / "out2"), "--max-error", "0.02"]))
+                              str(tmp_path / "out2"), "--max-error", "0.02",
+                              "--engine", "auto"]))
     o = [tuple(x) for x in job.tasks[0].overrides]
     assert ("image.quality", "custom") in o and ("image.max_error", 0.02) in o
+    assert ("image.engine", "auto") in o             # each task's probe may take EEVEE
 
 
 @pytest.mark.render

@@ -211,6 +211,23 @@ def test_render_overrides_and_switches():
     assert (sc.cycles.max_bounces, sc.cycles.diffuse_bounces) == (0, 0)
 
 
+def test_engine_eevee_uses_the_image_samples_and_cycles_comes_back():
+    from rtc_terrain.node_groups.engines import eevee_identifier, use_engine
+
+    ident = eevee_identifier()
+    assert ident == ("BLENDER_EEVEE_NEXT" if bpy.app.version < (4, 5) else "BLENDER_EEVEE")
+    setup_render(_scene(image=ImageSpec(width=40, height=30, samples=7, engine="eevee",
+                                        denoise=False)))
+    sc = bpy.context.scene
+    assert sc.render.engine == ident and sc.eevee.taa_render_samples == 7
+    assert sc.cycles.samples == 7                 # Cycles' settings are kept as well
+    use_engine(sc, "cycles")
+    assert sc.render.engine == "CYCLES"
+    setup_render(_scene(image=ImageSpec(width=40, height=30, samples=7, engine="auto",
+                                        denoise=False)))
+    assert sc.render.engine == "CYCLES"           # auto without a target: Cycles
+
+
 # ---------------------------------------------------------------------------
 # the whole build
 # ---------------------------------------------------------------------------

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import re
 import shutil
 import subprocess
 import sys
@@ -387,6 +388,9 @@ def test_real_blender_newcomer_first_minutes(extension_zip, tmp_path):
                for ln in lines)
     assert (tmp_path / "home" / "RTC Terrain" / "rtc_render.png").stat().st_size > 0
     assert any(ln.startswith("coverage on {'FINISHED'}") for ln in lines[-6:])  # by analysis
+    assert "predict {'FINISHED'}" in lines                          # Render › Quality Draft
+    assert any(re.fullmatch(r"prediction \d+ samples?( \+ denoiser)?: predicted [\d.]+ s, "
+                            r"error 0\.0[0-3]\d\d", ln) for ln in lines), lines
     for name in ("sidebar-new-scene", "imported-viewport", "render-in-progress",
                  "coverage-preview", "sidebar-conditions", "sidebar-render",
                  "sidebar-terrain-analysis"):

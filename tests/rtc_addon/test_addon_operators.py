@@ -837,8 +837,10 @@ def test_quality_target_from_the_panel(props, tmp_path):
     props.image.max_error = 0.05
     assert bpy.ops.rtc.predict_quality() == {"FINISHED"}
     text = bpy.context.window_manager.rtc_quality_prediction
-    assert re.fullmatch(r"\d+ samples: predicted [\d.]+ s, error 0\.0[0-4]\d\d", text), text
-    assert not bpy.context.scene.cycles.use_denoising
+    m = re.fullmatch(r"\d+ samples?( \+ denoiser)?: predicted [\d.]+ s, error 0\.0[0-4]\d\d",
+                     text)
+    assert m, text
+    assert bpy.context.scene.cycles.use_denoising == bool(m[1])      # as the choice says
     props.render_filepath = str(tmp_path / "q.png")
     assert bpy.ops.rtc.render_image() == {"FINISHED"} and (tmp_path / "q.png").is_file()
     props.image.max_error, props.image.time_budget_s = 0.0, 0.001

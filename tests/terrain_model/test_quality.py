@@ -378,3 +378,18 @@ def test_named_quality_levels_are_target_errors():
     scene.image.quality, scene.image.time_budget_s = "draft", 3.0
     with pytest.raises(SceneValidationError, match="choose one"):
         validate_scene(scene)
+
+
+def test_image_engine_round_trips_and_is_checked():
+    from rtc_terrain.terrain_model.errors import SceneValidationError
+    from rtc_terrain.terrain_model.scene import ENGINES, validate_scene
+    from rtc_terrain.terrain_model.scene_io import dumps_scene, load_scene, loads_scene
+
+    scene = load_scene(ROOT / "scenes" / "default.toml")
+    assert scene.image.engine == "cycles" and ENGINES == ("cycles", "eevee", "auto")
+    for engine in ENGINES:
+        scene.image.engine = engine
+        assert loads_scene(dumps_scene(scene)).image.engine == engine
+    scene.image.engine = "workbench"
+    with pytest.raises(SceneValidationError, match="image.engine: 'workbench'"):
+        validate_scene(scene)
