@@ -12,7 +12,7 @@ import bpy
 
 from ..terrain_model.scene import ENGINES
 
-__all__ = ["ENGINES", "EEVEE_SAMPLES", "eevee_identifier", "use_engine"]
+__all__ = ["ENGINES", "EEVEE_SAMPLES", "eevee_identifier", "use_engine", "gpu_devices"]
 
 #: EEVEE's render samples (temporal anti-aliasing) when a target chooses it.
 EEVEE_SAMPLES = 16
@@ -39,3 +39,26 @@ def use_engine(scene, engine: str, samples: int | None = None) -> None:
         scene.eevee.taa_render_samples = int(samples or EEVEE_SAMPLES)
     else:
         scene.render.engine = "CYCLES"
+
+
+#: The GPU compute back ends Cycles can list (their devices are real GPUs).
+GPU_KINDS = ("OPTIX", "CUDA", "HIP", "METAL", "ONEAPI")
+
+
+def gpu_devices() -> list:
+    """Names of the GPUs Cycles finds here (empty: none — EEVEE would then run through
+    software OpenGL, where compiling the terrain's shaders took over 20 CPU minutes on the
+    2-core test machine). The bpy module has no GPU query in background mode, so Cycles'
+    device list stands in for it."""
+    try:
+        prefs = bpy.context.preferences.addons["cycles"].preferences
+    except (KeyError, AttributeError):
+        return []
+    names = []
+    for kind in GPU_KINDS:
+        try:
+            devices = prefs.get_devices_for_type(kind) or []
+        except (RuntimeError, TypeError, ValueError):
+            continue
+        names += [d.name for d in devices if getattr(d, "type", "") == kind]
+    return names

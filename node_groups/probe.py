@@ -9,6 +9,7 @@ put back afterwards.
 from __future__ import annotations
 
 import dataclasses
+import os
 import pathlib
 import tempfile
 import time
@@ -19,7 +20,7 @@ import numpy as np
 from ..terrain_model.errors import RTCError
 from ..terrain_model.quality_probe import (PROBE_SAMPLES, Calibration, calibrate, denoiser_fit,
                                            eevee_fit, rmse, setting_for_budget, setting_for_error)
-from .engines import EEVEE_SAMPLES, eevee_identifier, use_engine
+from .engines import EEVEE_SAMPLES, eevee_identifier, gpu_devices, use_engine
 from .render_file import read_pixels, render_to_file
 from .scene_setup import denoiser_available, use_denoiser
 
@@ -102,6 +103,11 @@ def probe(scene, samples=PROBE_SAMPLES, seed: int | None = None, *,
             if eevee:
                 if eevee_identifier() is None:
                     note = "this Blender has no EEVEE"
+                elif not (gpu_devices() or os.environ.get("RTC_EEVEE_PROBE") == "1"):
+                    note = ("no GPU here (Cycles finds no OptiX/CUDA/HIP/Metal/oneAPI device), "
+                            "so EEVEE would run through software OpenGL, many minutes a render; "
+                            "not probed (RTC_EEVEE_PROBE=1 probes it anyway; --engine eevee "
+                            "renders with it)")
                 else:
                     try:
                         ev = _probe_eevee(scene, folder, mean, cal, samples)

@@ -210,10 +210,11 @@ def _eevee_unavailable(proc) -> str | None:
                     reason="EEVEE renders: without a GPU the bpy module runs EEVEE through "
                            "software OpenGL, minutes per render (shader compilation); set "
                            "RTC_TEST_EEVEE=1 to run them (on a GPU machine: seconds)")
-def test_render_with_eevee_and_the_automatic_engine(tmp_path):
+def test_render_with_eevee_and_the_automatic_engine(tmp_path, monkeypatch):
     """--engine eevee renders the same node groups in EEVEE (the built line names it; a
     finite picture); --engine auto with a target measures EEVEE in the probe and says so."""
     oiio = pytest.importorskip("OpenImageIO")
+    monkeypatch.setenv("RTC_EEVEE_PROBE", "1")          # probe EEVEE even without a GPU
     scene = write_scene(tmp_path, width=32, height=20, samples=2)
     proc = run_rtc("render", scene, "--out", tmp_path / "v.png", "--engine", "eevee",
                    cwd=tmp_path, timeout=900)
@@ -240,6 +241,30 @@ def test_render_with_eevee_and_the_automatic_engine(tmp_path):
         assert ev_err <= 0.05 / 1.1 + 5e-5 and predicted == ev_s, line
     else:                             # not taken: it misses the target or is not faster
         assert ev_err > 0.05 / 1.1 - 5e-5 or ev_s >= predicted - 0.05, line
+
+
+@pytest.mark.render
+def test_the_automatic_engine_without_a_gpu_stays_with_cycles(tmp_path, monkeypatch):
+    """Where Cycles finds no GPU, --engine auto does not probe EEVEE (it would run through
+    software OpenGL for many minutes): the quality line says why and Cycles renders;
+    --engine eevee with a target is one error line naming the option."""
+    from rtc_terrain.node_groups.engines import gpu_devices
+
+    if gpu_devices():
+        pytest.skip("a GPU is here: test_render_with_eevee_and_the_automatic_engine covers it "
+                    "(RTC_TEST_EEVEE=1)")
+    monkeypatch.delenv("RTC_EEVEE_PROBE", raising=False)
+    scene = write_scene(tmp_path, width=32, height=20)
+    proc = run_rtc("render", scene, "--out", tmp_path / "a.png", "--engine", "auto",
+                   "--max-error", "0.05", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("rtc: quality:"))
+    assert "; EEVEE not measured: no GPU here" in line and "adaptive sampling off" in line, line
+    assert (tmp_path / "a.png").is_file()
+    proc = run_rtc("render", scene, "--out", tmp_path / "e.png", "--engine", "eevee",
+                   "--max-error", "0.05", cwd=tmp_path)
+    assert_one_line_error(proc, "--max-error 0.05: EEVEE could not be probed here (no GPU here")
+    assert not (tmp_path / "e.png").exists()
 
 
 @pytest.mark.render
