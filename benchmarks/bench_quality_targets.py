@@ -245,7 +245,7 @@ def main(argv=None) -> int:
                                         pathlib.Path(folder), emit))
         if sink:
             sink.close()
-    given = [a for a in (argv if argv is not None else sys.argv[1:])]
+    given = list(argv if argv is not None else sys.argv[1:])
     for flag in ("--json", "--from-json", "--md"):          # where rows go, not what was run
         while flag in given:
             i = given.index(flag)

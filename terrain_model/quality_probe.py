@@ -270,6 +270,29 @@ def _eevee_refusal(cal: Calibration, option: str, value: float, kind: str) -> Qu
                         f"give at least that, or use engine \"cycles\" or \"auto\"")
 
 
+def _best(cal: Calibration, plain, denoised, eevee_ok, key, refuse) -> Setting:
+    """The best by ``key`` of the plain setting (``plain()``: samples, or QualityError), the
+    denoised one (``denoised(fit)``: samples or None) and EEVEE (when ``eevee_ok(fit)``);
+    with none, the plain refusal or ``refuse()``."""
+    candidates, refusal = [], None
+    if cal.cycles:
+        try:
+            n = plain()
+            candidates.append(Setting(n, False, cal.seconds(n), cal.error(n)))
+        except QualityError as err:
+            refusal = err
+        den = cal.denoiser
+        n = denoised(den) if den is not None else None
+        if n:
+            candidates.append(Setting(n, True, cal.seconds(n) + den.cost_s, den.error(n)))
+    ev = cal.eevee
+    if ev is not None and eevee_ok(ev):
+        candidates.append(Setting(ev.samples, False, ev.seconds, ev.error, "eevee"))
+    if not candidates:
+        raise refusal or refuse()
+    return min(candidates, key=key)
+
+
 def setting_for_error(cal: Calibration, max_error: float, *,
                       option: str = "--max-error") -> Setting:
     """The cheapest predicted setting whose error is at most ``max_error`` /
@@ -278,27 +301,14 @@ def setting_for_error(cal: Calibration, max_error: float, *,
     fastest."""
     if not max_error > QUANTISATION_RMSE * 1.0001:
         samples_for_error(cal, max_error, option=option)     # raises: below 8-bit rounding
-    candidates, refusal = [], None
     goal = max_error / ERROR_MARGIN
-    if cal.cycles:
-        try:
-            n = samples_for_error(cal, max_error, option=option)
-            candidates.append(Setting(n, False, cal.seconds(n), cal.error(n)))
-        except QualityError as err:
-            refusal = err
-        den = cal.denoiser
-        if den is not None:
-            for n in range(1, den.max_samples + 1):
-                e = den.error(n)
-                if e is not None and e <= goal:
-                    candidates.append(Setting(n, True, cal.seconds(n) + den.cost_s, e))
-                    break
-    ev = cal.eevee
-    if ev is not None and ev.error <= goal:
-        candidates.append(Setting(ev.samples, False, ev.seconds, ev.error, "eevee"))
-    if not candidates:
-        raise refusal or _eevee_refusal(cal, option, max_error, "E")
-    return min(candidates, key=lambda c: (c.seconds, c.error))
+
+    def denoised(den):
+        return next((n for n in range(1, den.max_samples + 1) if den.error(n) <= goal), None)
+
+    return _best(cal, lambda: samples_for_error(cal, max_error, option=option), denoised,
+                 lambda ev: ev.error <= goal, lambda c: (c.seconds, c.error),
+                 lambda: _eevee_refusal(cal, option, max_error, "E"))
 
 
 def setting_for_budget(cal: Calibration, budget_s: float, *,
@@ -306,21 +316,7 @@ def setting_for_budget(cal: Calibration, budget_s: float, *,
     """The setting with the lowest predicted error that fits ``budget_s`` seconds: the
     most plain samples, the most denoised samples up to N2, or EEVEE, whichever is
     predicted most accurate."""
-    candidates, refusal = [], None
-    if cal.cycles:
-        try:
-            n = samples_for_budget(cal, budget_s, option=option)
-            candidates.append(Setting(n, False, cal.seconds(n), cal.error(n)))
-        except QualityError as err:
-            refusal = err
-        den = cal.denoiser
-        if den is not None:
-            n = min(_fit(cal, budget_s, den.cost_s), den.max_samples)
-            if n >= 1:
-                candidates.append(Setting(n, True, cal.seconds(n) + den.cost_s, den.error(n)))
-    ev = cal.eevee
-    if ev is not None and ev.seconds <= budget_s:
-        candidates.append(Setting(ev.samples, False, ev.seconds, ev.error, "eevee"))
-    if not candidates:
-        raise refusal or _eevee_refusal(cal, option, budget_s, "S")
-    return min(candidates, key=lambda c: (c.error, c.seconds))
+    return _best(cal, lambda: samples_for_budget(cal, budget_s, option=option),
+                 lambda den: min(_fit(cal, budget_s, den.cost_s), den.max_samples) or None,
+                 lambda ev: ev.seconds <= budget_s, lambda c: (c.error, c.seconds),
+                 lambda: _eevee_refusal(cal, option, budget_s, "S"))
