@@ -116,7 +116,7 @@ def cycles_render(scene, samples: int, work: pathlib.Path):
     return image, masks, seconds, t1 - t0, result.plan
 
 
-def aqsis_render(scene, work: pathlib.Path):
+def aqsis_render(scene, work: pathlib.Path, shading_rate: float = 1.0):
     """What ``export_renderman(..., render=True)`` renders (Cycles' sky baked for a physical
     sky, baked noise), exported once with AOVs: sRGB image, {layer index: mask}, seconds."""
     from rtc_terrain.node_groups.world_bake import bake_world_latlong
@@ -124,12 +124,13 @@ def aqsis_render(scene, work: pathlib.Path):
     from rtc_terrain.terrain_model.effects import plan_effects
     from rtc_terrain.terrain_model.terrain import load_terrain, plan_for
 
-    out = work / "rsl"
+    out = work / f"rsl-sr{shading_rate:g}"
     t0 = time.perf_counter()
     hm = load_terrain(scene)
     fx = plan_effects(scene, hm)
     sky = bake_world_latlong(scene, fx) if fx.sky is not None else None
-    files = export_scene(scene, out, heightmap=hm, sky_image=sky, aovs=True)
+    files = export_scene(scene, out, heightmap=hm, sky_image=sky, aovs=True,
+                         shading_rate=shading_rate)
     export_s = time.perf_counter() - t0
     tools = aqsis.find_aqsis()
     aqsis.compile_shaders(tools, out, [f.name for f in files])
@@ -168,6 +169,7 @@ def agreement(presets, res, work_root):
         c16, cmask, c16_s, _, plan = cycles_render(s16, 16, work)
         c128, cmask128, c128_s, _, _ = cycles_render(s16, 128, work)
         a, amask, a_s, export_s, _ = aqsis_render(s16, work)
+        a4, amask4, a4_s, _, _ = aqsis_render(s16, work, shading_rate=0.25)
         terrain = amask[0] > 0.5 if 0 in amask else np.ones(a.shape[:2], bool)
         d16 = np.abs(a - c16).mean(axis=2)
         d128 = np.abs(a - c128).mean(axis=2)
@@ -177,16 +179,19 @@ def agreement(presets, res, work_root):
                 value, union = iou(amask[lp.index], cmask128[lp.index], terrain)
                 value16, _ = iou(amask[lp.index], cmask[lp.index], terrain)
                 cyc, _ = iou(cmask[lp.index], cmask128[lp.index], terrain)
+                v4, _ = iou(amask4[lp.index], cmask128[lp.index], terrain)
                 ious[lp.name] = {"iou": value, "pixels": union, "iou_16spp": value16,
                                  "soft_iou": soft_iou(amask[lp.index], cmask128[lp.index], terrain),
-                                 "cycles_16_vs_128_iou": cyc}
+                                 "cycles_16_vs_128_iou": cyc, "iou_sr025": v4}
         side = np.concatenate([c16, a, np.clip(d16[..., None].repeat(3, 2) * 4, 0, 1)], axis=1)
         _write_png(DOCS / "renders" / "aqsis" / f"{name}.png", side)
         row = {"preset": name, "size": f"{w}x{h}", "mean_abs_all_16spp": float(d16.mean()),
                "mean_abs_all_128spp": float(d128.mean()),
                "mean_abs_terrain_128spp": float(d128[terrain].mean()) if terrain.any() else None,
                "cycles_16spp_vs_128spp": float(np.abs(c16 - c128).mean()),
-               "iou": ious, "aqsis_s": a_s, "export_s": export_s, "cycles_16spp_s": c16_s,
+               "mean_abs_all_128spp_sr025": float(np.abs(a4 - c128).mean(axis=2).mean()),
+               "iou": ious, "aqsis_s": a_s, "aqsis_sr025_s": a4_s, "export_s": export_s,
+               "cycles_16spp_s": c16_s,
                "cycles_128spp_s": c128_s}
         rows.append(row)
         worst = min([v["iou"] for v in ious.values() if v["iou"] is not None] or [1.0])
@@ -246,24 +251,30 @@ def write_report(agree, fr, res):
              "`out_eff_*` AOVs against Cycles' `rtc_eff_*` AOVs at 128 spp, over terrain pixels: "
              "IoU of mask > 0.5, and soft IoU = Σ min / Σ max of the coverage (a boundary pixel "
              "counts by how much of it is covered instead of flipping at 0.5). For scale: the "
-             "IoU of Cycles' own 16-spp masks against its 128-spp masks.", "",
+             "IoU of Cycles' own 16-spp masks against its 128-spp masks. ShadingRate 0.25: "
+             "the same export with `--shading-rate 0.25` (the default is 1).", "",
              "| preset | mean abs, all px (16 spp) | all px (128 spp) | terrain px (128 spp) | "
              "Cycles 16 vs 128 spp | min layer IoU | min soft IoU | Cycles 16 vs 128 min IoU | "
-             "Aqsis s | Cycles 16 spp s |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "Aqsis s | ShadingRate 0.25: all px (128 spp), min layer IoU, Aqsis s | "
+             "Cycles 16 spp s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in agree:
         def worst(key):
-            vals = [v[key] for v in r["iou"].values() if v.get(key) is not None]
+            vals = [v[key] for v in r["iou"].values()      # layers in view only
+                    if v.get("iou") is not None and v.get(key) is not None]
             return f"{min(vals):.3f}" if vals else "–"
         terr = r["mean_abs_terrain_128spp"]
         lines.append(f"| {r['preset']} | {r['mean_abs_all_16spp']:.4f} | "
                      f"{r['mean_abs_all_128spp']:.4f} | "
                      f"{terr:.4f} | {r['cycles_16spp_vs_128spp']:.4f} | {worst('iou')} | "
                      f"{worst('soft_iou')} | {worst('cycles_16_vs_128_iou')} | "
-                     f"{r['aqsis_s']:.1f} | {r['cycles_16spp_s']:.1f} |")
+                     f"{r['aqsis_s']:.1f} | {r['mean_abs_all_128spp_sr025']:.4f}, "
+                     f"{worst('iou_sr025')}, {r['aqsis_sr025_s']:.1f} | "
+                     f"{r['cycles_16spp_s']:.1f} |")
     lines += ["", "Per-layer IoU:", ""]
     for r in agree:
-        parts = [f"{k} {v['iou']:.3f} / soft {v['soft_iou']:.3f} ({v['pixels']} px)"
+        parts = [f"{k} {v['iou']:.3f} / soft {v['soft_iou']:.3f} / ShadingRate 0.25 "
+                 f"{v['iou_sr025']:.3f} ({v['pixels']} px)"
                  for k, v in r["iou"].items() if v["iou"] is not None]
         lines.append(f"- {r['preset']}: " + (", ".join(parts) or "no limited layer in view"))
     lines += ["", "## ShadingRate x PixelSamples", "",

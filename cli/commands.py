@@ -66,10 +66,12 @@ def _render_arguments(p) -> None:
                         "samples are EEVEE's), or auto: with a target (--max-error, "
                         "--time-budget, --quality) the probe measures EEVEE too and takes it "
                         "where it predicts it cheaper or more accurate; without one, Cycles")
-    p.add_argument("--octaves", choices=("full", "footprint"),
-                   help="override image.octaves: every noise octave, or per layer only those "
-                        "not finer than a pixel at the nearest terrain (the dropped colour "
-                        "octaves keep their mean)")
+    p.add_argument("--octaves", choices=("full", "footprint", "near_far"),
+                   help="override image.octaves: every noise octave; footprint: per layer only "
+                        "those not finer than a pixel at the nearest terrain (the dropped "
+                        "colour octaves keep their mean); near_far: that near the camera and, "
+                        "where it is predicted to pay, fewer octaves beyond a split distance "
+                        "(those not finer than a pixel there), blended by distance")
     p.add_argument("--save-blend", metavar="FILE", help="also save the built scene as a .blend")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
 
@@ -140,10 +142,14 @@ def run_render(args) -> int:
         + f" ({time.monotonic() - t0:.1f} s)")
     capped = [lp.name for lp in result.plan.layers
               if any(t is not None and t.bias != 0 for t in lp.colour_turbulence)]
-    if scene_spec.image.octaves == "footprint":
+    if scene_spec.image.octaves in ("footprint", "near_far"):
         say(f"quality: octaves capped at the pixel footprint; colour octaves dropped (means "
             f"kept) in {len(capped)} of {len(result.plan.layers)} layers"
             + (f" ({', '.join(capped)})" if capped else ""))
+    if scene_spec.image.octaves == "near_far":
+        from ..terrain_model.quality import octave_split_text
+
+        say("quality: " + octave_split_text(result.plan))
     for w in result.warnings:
         say(f"warning: {w}")
     choice = _choose_quality(args, scene_spec, bpy_scene)
@@ -184,6 +190,10 @@ def _export_rsl_arguments(p) -> None:
                    help="baked (default): the coarse noise octaves as textures of Cycles' "
                         "noise, so Aqsis shows the Blender picture; procedural: Aqsis's "
                         "noise() only, as the thesis")
+    p.add_argument("--shading-rate", type=positive_float, default=1.0, metavar="R",
+                   help="the picture's RenderMan ShadingRate (pixels a micropolygon covers; "
+                        "default 1): 0.25 agrees closer with Cycles at about 1.6x the render "
+                        "time")
     p.add_argument("--render", action="store_true",
                    help="then compile every shader with aqsl and render terrain.tiff with "
                         "aqsis (Aqsis 1.8: PATH, or RTC_AQSIS=prefix)")
@@ -197,7 +207,7 @@ def run_export_rsl(args) -> int:
 
     result = export_renderman(load_scene(args.scene), args.out, overwrite=args.overwrite,
                               decimate=args.decimate, render=args.render, noise=args.noise,
-                              progress=say)
+                              shading_rate=args.shading_rate, progress=say)
     if result.image is None:
         say(f"compile and render: {compile_hint(result.files)}")
     return 0

@@ -27,6 +27,7 @@ object and material, and no orphaned RTC datablocks.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -222,7 +223,10 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
         raise SceneValidationError("resolution", resolution, "must be (width, height) ≥ 1")
     hm, rms = load_scene_terrain(scene_spec) if heightmap is None else (heightmap, 0.0)
     _mesh._check_shape(hm)
-    plan = _plan(scene_spec, hm)
+    # the octave footprint caps are for the pixels rendered: plan at the overriding resolution
+    plan = _plan(scene_spec if resolution is None else dataclasses.replace(
+        scene_spec, image=dataclasses.replace(scene_spec.image, width=int(resolution[0]),
+                                              height=int(resolution[1]))), hm)
     lighting = lighting_for(scene_spec)
     fx = plan_effects(scene_spec, hm)
     # a physical sky lights the terrain itself: the layers' ambient emission would count it twice

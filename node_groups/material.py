@@ -31,6 +31,13 @@ tagged ``rtc_generated``; layer i is the i-th layer in pre-order):
 * composition in pre-order: result = root closure, then for each later layer
   ``RTC L<i> Mix`` = Mix Shader(Fac = M_eff, A = result, B = closure) — Cycles
   then skips a layer's whole branch where its weight is 0 (design-notes §1);
+* with a near/far octave split (``plan.far``, ``image.octaves = "near_far"``): per level k
+  ``RTC Split <k>`` (Map Range, smoothstep of ``RTC Split Distance``'s View Distance from
+  the level's start to its end, 0 nearer, 1 beyond) and, per layer whose octaves change at
+  level k, its colour and closure for that level (the same nodes named ``RTC L<i> … Far<k>``)
+  nested by ``RTC L<i> Near Far <k>`` (Mix Shader, Fac = the split: the stage before, then
+  the level's) — Cycles skips a side whose weight is 0, so each shading point pays for one
+  stage, two in a band;
 * ``RTC Output`` (Material Output, active).
 
 With ``aov_outputs=True`` Shader AOV Output nodes (``RTC AOV <name>``) write
@@ -40,7 +47,8 @@ Ct), ``rtc_mask_<i>``, ``rtc_eff_<i>``, per turbulence ``rtc_t_<i>_<slot>``
 (slot numbers of ``terrain_model.plan``: 0–2 colour, 3 bump, 4 crossover) and,
 lit with bump, ``rtc_bump_<i>`` (colour: the Bump output turned into object
 space and normalised). :func:`declare_aovs` declares them on a view layer.
-Cycles evaluates AOV dependencies regardless of closure weights.
+Cycles evaluates AOV dependencies regardless of closure weights. The AOVs show the near
+layers (a split's far nodes have none).
 
 Rebuilds are idempotent: the same Material and the same groups are refilled
 in place (never ``.001`` copies), each shared group once per build however
@@ -107,6 +115,7 @@ class _Builder:
         self.aovs = aov_outputs
         self._aov_row = 0
         self._fields = {}
+        self._suffix = ""          # " Far" while the far half of a split is built
 
     # -- helpers ---------------------------------------------------------
     def node(self, idname, name, location, **props):
@@ -118,9 +127,13 @@ class _Builder:
         n.label = name[len(PREFIX):]
         return n
 
+    def name(self, lp: LayerPlan, role: str) -> str:
+        """Layer ``lp``'s node name for ``role`` (`` Far`` appended in a split's far half)."""
+        return layer_node_name(lp.index, role + self._suffix)
+
     def aov(self, aov_name, value, kind):
         """Shader AOV Output writing ``value`` (socket or constant) as COLOR or VALUE."""
-        if not self.aovs:
+        if not self.aovs or self._suffix:
             return
         n = self.node("ShaderNodeOutputAOV", aov_node_name(aov_name),
                       (900.0, -120.0 * self._aov_row), aov_name=aov_name)
@@ -133,12 +146,12 @@ class _Builder:
 
     def turbulence(self, lp: LayerPlan, slot: int, tp, role: str, location):
         g = self.groups.get(turbulence_group_name(tp.octaves), build_turbulence_group, tp.octaves)
-        n = self.group_node(g, layer_node_name(lp.index, role), location)
+        n = self.group_node(g, self.name(lp, role), location)
         link(self.tree, self.inputs.outputs["Position"], n.inputs["Vector"])
         set_turbulence_inputs(n, tp)
         out = n.outputs["Value"]
         if tp.bias != 0.0:       # the mean of the octaves a quality cap dropped
-            add = self.node("ShaderNodeMath", layer_node_name(lp.index, f"{role} Mean"),
+            add = self.node("ShaderNodeMath", self.name(lp, f"{role} Mean"),
                             (location[0] + 180.0, location[1]), operation="ADD")
             link(self.tree, out, add.inputs[0])
             add.inputs[1].default_value = float(tp.bias)
@@ -173,7 +186,10 @@ class _Builder:
             y = lp.index * _LAYER_DY
             ct = self.colour(lp, y)
             self.aov(f"rtc_colour_{lp.index}", ct, "COLOR")
-            closures.append(self.closure(lp, ct, y))
+            closure = self.closure(lp, ct, y)
+            if self.plan.far is not None and self.plan.far.differs(lp.index, lp):
+                closure = self.near_far(lp, closure, y)
+            closures.append(closure)
             effective.append(self.mask(lp, effective, y))
 
         result = closures[0]
@@ -194,14 +210,58 @@ class _Builder:
                 n.is_active_output = False
         output.is_active_output = True
 
+    def split_factor(self, level: int):
+        """``RTC Split <level>``: 0 nearer than the level's start, 1 beyond its end (smoothstep
+        of the camera distance, clamped, so Cycles can skip either side); built once."""
+        name = f"{PREFIX}Split {level}"
+        node = self.tree.nodes.get(name)
+        if node is not None:
+            return node.outputs["Result"]
+        cam = self.tree.nodes.get(f"{PREFIX}Split Distance")
+        if cam is None:
+            cam = self.node("ShaderNodeCameraData", f"{PREFIX}Split Distance", (_X_INPUTS, 900.0))
+        lv = self.plan.far.levels[level - 1]
+        mr = self.node("ShaderNodeMapRange", name, (_X_TURB, 900.0 + 260.0 * level),
+                       interpolation_type="SMOOTHSTEP", clamp=True)
+        link(self.tree, cam.outputs["View Distance"], mr.inputs["Value"])
+        mr.inputs["From Min"].default_value = float(lv.start_m)
+        mr.inputs["From Max"].default_value = float(lv.end_m)
+        mr.inputs["To Min"].default_value = 0.0
+        mr.inputs["To Max"].default_value = 1.0
+        return mr.outputs["Result"]
+
+    def near_far(self, lp: LayerPlan, near_closure, y):
+        """Layer ``lp``'s closure over its octave stages near to far (``OctaveSplit.stages``),
+        nested Mix Shaders by the split factors: where a factor is 0 or 1 Cycles skips the
+        side it does not weigh, so a shading point pays for one stage (two in a band)."""
+        stages = self.plan.far.stages(lp.index, lp)
+        closures = [near_closure]
+        for level, plan_lp in stages[1:]:
+            self._suffix = f" Far{level}"
+            try:
+                ct = self.colour(plan_lp, y - 500.0 * level)
+                closures.append(self.closure(plan_lp, ct, y - 500.0 * level))
+            finally:
+                self._suffix = ""
+        result = closures[-1]
+        for k in range(len(stages) - 1, 0, -1):          # from the far end inwards
+            level = stages[k][0]
+            mix = self.node("ShaderNodeMixShader", layer_node_name(lp.index, f"Near Far {level}"),
+                            (_X_CLOSURE + 360.0 + 120.0 * level, y))
+            link(self.tree, self.split_factor(level), mix.inputs[0])
+            link(self.tree, closures[k - 1], mix.inputs[1])
+            link(self.tree, result, mix.inputs[2])
+            result = mix.outputs[0]
+        return result
+
     def colour(self, lp: LayerPlan, y):
         c = lp.colours_linear
         if lp.constant_colour:
-            rgb = self.node("ShaderNodeRGB", layer_node_name(lp.index, "Colour"), (_X_GROUP, y))
+            rgb = self.node("ShaderNodeRGB", self.name(lp, "Colour"), (_X_GROUP, y))
             rgb.outputs[0].default_value = rgba(c[0])
             return rgb.outputs[0]
         g = self.groups.get(FOUR_COLOUR_GROUP, build_four_colour_group)
-        fc = self.group_node(g, layer_node_name(lp.index, "Four Colour"), (_X_GROUP, y))
+        fc = self.group_node(g, self.name(lp, "Four Colour"), (_X_GROUP, y))
         for k in range(4):
             fc.inputs[f"C{k + 1}"].default_value = rgba(c[k])
         for k, tp in enumerate(lp.colour_turbulence):
@@ -215,7 +275,7 @@ class _Builder:
     def closure(self, lp: LayerPlan, ct, y):
         tree = self.tree
         if self.shading == "unlit":
-            em = self.node("ShaderNodeEmission", layer_node_name(lp.index, "Unlit"),
+            em = self.node("ShaderNodeEmission", self.name(lp, "Unlit"),
                            (_X_CLOSURE, y))
             link(tree, ct, em.inputs["Color"])
             em.inputs["Strength"].default_value = 1.0
@@ -225,25 +285,25 @@ class _Builder:
             bt = self.turbulence(lp, SLOT_BUMP, lp.bump.turbulence, "Bump T",
                                  (_X_TURB, y - 350.0))
             g = self.groups.get(BUMP_GROUP, build_bump_group)
-            bump = self.group_node(g, layer_node_name(lp.index, "Bump"), (_X_GROUP, y - 350.0))
+            bump = self.group_node(g, self.name(lp, "Bump"), (_X_GROUP, y - 350.0))
             link(tree, bt, bump.inputs["Height"])
             bump.inputs["Size"].default_value = float(lp.bump.distance_m)
             normal = bump.outputs["Normal"]
-            if self.aovs:
+            if self.aovs and not self._suffix:
                 xf = self.node("ShaderNodeVectorTransform",
-                               layer_node_name(lp.index, "Bump to Object"),
+                               self.name(lp, "Bump to Object"),
                                (_X_SHADE, y - 500.0), vector_type="NORMAL",
                                convert_from="WORLD", convert_to="OBJECT")
                 link(tree, normal, xf.inputs[0])
-                nz = self.node("ShaderNodeVectorMath", layer_node_name(lp.index, "Bump Normalize"),
+                nz = self.node("ShaderNodeVectorMath", self.name(lp, "Bump Normalize"),
                                (_X_CLOSURE, y - 500.0), operation="NORMALIZE")
                 link(tree, xf.outputs[0], nz.inputs[0])
                 self.aov(f"rtc_bump_{lp.index}", nz.outputs["Vector"], "COLOR")
-        kd = self.node("ShaderNodeVectorMath", layer_node_name(lp.index, "Kd"), (_X_SHADE, y),
+        kd = self.node("ShaderNodeVectorMath", self.name(lp, "Kd"), (_X_SHADE, y),
                        operation="SCALE")
         link(tree, ct, kd.inputs[0])
         socket(kd.inputs, "Scale").default_value = float(lp.kd)
-        diffuse = self.node("ShaderNodeBsdfDiffuse", layer_node_name(lp.index, "Diffuse"),
+        diffuse = self.node("ShaderNodeBsdfDiffuse", self.name(lp, "Diffuse"),
                             (_X_CLOSURE, y))
         link(tree, kd.outputs["Vector"], diffuse.inputs["Color"])
         diffuse.inputs["Roughness"].default_value = 0.0
@@ -252,15 +312,15 @@ class _Builder:
         ambient = (_F32(lp.ka) * self.ambient).astype(_F32)
         if not np.any(ambient > 0):
             return diffuse.outputs[0]
-        amb = self.node("ShaderNodeVectorMath", layer_node_name(lp.index, "Ambient"),
+        amb = self.node("ShaderNodeVectorMath", self.name(lp, "Ambient"),
                         (_X_SHADE, y - 180.0), operation="MULTIPLY")
         link(tree, ct, amb.inputs[0])
         amb.inputs[1].default_value = tuple(float(v) for v in ambient)
-        em = self.node("ShaderNodeEmission", layer_node_name(lp.index, "Ambient Emission"),
+        em = self.node("ShaderNodeEmission", self.name(lp, "Ambient Emission"),
                        (_X_CLOSURE, y - 180.0))
         link(tree, amb.outputs["Vector"], em.inputs["Color"])
         em.inputs["Strength"].default_value = 1.0
-        add = self.node("ShaderNodeAddShader", layer_node_name(lp.index, "Lit"),
+        add = self.node("ShaderNodeAddShader", self.name(lp, "Lit"),
                         (_X_CLOSURE + 180.0, y))
         link(tree, diffuse.outputs[0], add.inputs[0])
         link(tree, em.outputs[0], add.inputs[1])

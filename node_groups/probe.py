@@ -140,8 +140,9 @@ class QualityChoice:
     def describe(self) -> str:
         cal = self.calibration
         octaves = ("full octaves" if self.octaves == "full" else
-                   "octaves capped at the pixel footprint (means kept; the error is the "
-                   "capped picture's sampling noise)")
+                   ("octaves capped at the pixel footprint" if self.octaves == "footprint" else
+                    "octaves capped at the pixel footprint, fewer beyond the near/far split")
+                   + " (means kept; the error is the capped picture's sampling noise)")
         den, ev = cal.denoiser, cal.eevee
         probed = ("" if den is None else
                   f"; denoised {den.samples[0]}/{den.samples[1]} samples: error "

@@ -13,6 +13,9 @@ leaves nothing half written.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import os
 import pathlib
 
@@ -29,10 +32,11 @@ from ..terrain_model.tiff import write_tiff
 from .displacement import (HEIGHTS_SL, HEIGHTS_TIFF, displaced_terrain, heights_shader,
                            write_heights_tiff)
 from .effects import effect_files, render_effect_shaders
+from .field_refine import refine_factor, refine_values, refined_grid
 from .effects import bake_cloud_texture, cloud_texture_files, cloud_textures, render_cloud_shaders
 from .modules import (AOV_LINEAR, MODULE_FILES, aov_mask_names, comment_text,
                       field_texture_files, layer_symbols, shader_parameters)
-from .rib_writer import RIB_FILE, write_rib
+from .rib_writer import DEFAULT_SHADING_RATE, RIB_FILE, write_rib
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
 from .noise_bake import NOISE_MODES, bake_resolution, bake_textures, plan_noise_bake, texture_files
 from .world import SKY_FILE, SKY_TEXTURE, SKY_TIFF, sky_imager_sl, write_sky_tiff, write_texture_tiff
@@ -114,15 +118,19 @@ def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:
 
 
 def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx,
-               sky_image=None, aovs=False, bake=None, displaced=None) -> None:
+               sky_image=None, aovs=False, bake=None, displaced=None,
+               shading_rate=DEFAULT_SHADING_RATE) -> None:
     symbols = layer_symbols(plan)
     if displaced is not None:
         write_heights_tiff(folder / HEIGHTS_TIFF, heightmap)
         with open(folder / HEIGHTS_SL, "w", encoding="ascii", newline="\n") as fh:
             fh.write(heights_shader(comment_text(scene.name), version))
+    k = refine_factor(plan.field_grid) if plan.fields and plan.field_grid is not None else 1
+    if k > 1:                      # Aqsis's texture filter blurs by ≥ 2 texels: refine the fields
+        plan = dataclasses.replace(plan, field_grid=refined_grid(plan.field_grid, k))
     write_shader_modules(folder, plan, scene_name=scene.name, version=version, bake=bake)
     for name, values in (compute_fields(heightmap, plan.fields).items() if plan.fields else ()):
-        write_tiff(folder / field_texture_files(name)[0], values)
+        write_tiff(folder / field_texture_files(name)[0], refine_values(values, k))
     if bake is not None:
         for n, pixels in bake_textures(bake, heightmap):
             write_texture_tiff(folder / texture_files(n)[0], pixels)
@@ -147,7 +155,7 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
                   aovs=aov_names(plan) if aovs else (),
                   textures=[texture_files(n) for n in range(bake.textures if bake else 0)]
                   + [field_texture_files(q) for q in plan.fields],
-                  displaced=displaced)
+                  displaced=displaced, shading_rate=shading_rate)
 
 
 def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
@@ -161,7 +169,8 @@ def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
 
 def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
                  decimate: int | None = None, sky_image=None,
-                 aovs: bool = False, noise: str = "baked") -> list[pathlib.Path]:
+                 aovs: bool = False, noise: str = "baked",
+                 shading_rate: float = DEFAULT_SHADING_RATE) -> list[pathlib.Path]:
     """Write the scene's RSL modules and ``terrain.rib`` into ``out_dir``.
 
     Parameters
@@ -195,6 +204,10 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     aovs : bool
         Also write each layer's effective mask and the linear colour as float OpenEXR
         images next to the image when rendered (:func:`aov_names` + ``.exr``).
+    shading_rate : float
+        The picture's RenderMan ``ShadingRate`` (pixels a micropolygon covers, > 0): 1 (the
+        default) is RenderMan's usual; 0.25 agrees closer with Cycles (docs/aqsis.md) at about
+        1.6× Aqsis's time.
 
     Returns
     -------
@@ -204,6 +217,11 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     """
     out_dir = pathlib.Path(os.fspath(out_dir))
     validate_scene(scene)
+    if isinstance(shading_rate, bool) or not (isinstance(shading_rate, (int, float))
+                                              and math.isfinite(shading_rate) and shading_rate > 0):
+        raise ExportError(out_dir, f"shading rate {shading_rate!r} is not a number > 0",
+                          "use --shading-rate 1 (RenderMan's usual) or 0.25 (closer to Cycles)",
+                          panel_fix="set Shading Rate to 1, or 0.25 to agree closer with Cycles")
     factor = _check_decimate(decimate, out_dir)
     _check_folder(out_dir, overwrite)
     hm = _as_heightmap(heightmap, scene)
@@ -230,7 +248,8 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     version = rtc_version()
     with atomic_folder(out_dir, overwrite, error=ExportError) as tmp:
         try:
-            _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs, bake, displaced)
+            _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs, bake, displaced,
+                       shading_rate)
         except ValueError as exc:
             raise ExportError(out_dir, str(exc)) from None
         written = sorted(p.name for p in tmp.iterdir())

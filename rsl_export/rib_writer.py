@@ -554,12 +554,16 @@ def casts_shadows(scene: Scene) -> bool:
     return scene.sun.elevation_deg > 0.0 and scene.sun.strength > 0.0
 
 
+#: The picture's ShadingRate unless the export is told otherwise (RenderMan's usual 1).
+DEFAULT_SHADING_RATE = 1.0
+
+
 def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameters, *,
               version: str, decimate: int = 1, decimation_note: str = "",
               display_file: str = IMAGE_FILE, shader: str = SHADER_NAME, effects=None,
               shadows: bool | None = None, skymap: str = "",
               shadow_resolution: int | None = None, aovs=(), textures=(),
-              displaced=None) -> TileStats:
+              displaced=None, shading_rate: float = DEFAULT_SHADING_RATE) -> TileStats:
     """Write the RIB scene to the text file ``fh``, streaming the patch mesh row band by band.
 
     ``heightmap`` is the terrain as Cycles sees it (z is measured from its
@@ -574,7 +578,8 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     OpenEXR displays ``<name>.exr`` (``modules.aov_mask_names``, ``AOV_LINEAR``); ``textures``
     (tiff, texture) pairs of baked noise for ``MakeTexture``; ``displaced`` (a
     ``displacement.DisplacedTerrain``) writes the coarse patch mesh displaced by the height
-    texture instead of every sample. Returns what was written of the terrain.
+    texture instead of every sample; ``shading_rate`` the picture's ``ShadingRate``. Returns
+    what was written of the terrain.
     """
     rows, cols = heightmap.heights.shape
     im = scene.image
@@ -675,7 +680,7 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     w("  # Cycles' pixel filter is Blackman-Harris 1.5 px; of RenderMan's filters Gaussian 2x2\n")
     w("  # came closest to it (measured, docs/aqsis.md)\n")
     w("  PixelFilter \"gaussian\" 2 2\n")
-    w("  ShadingRate 1\n")
+    w(f"  ShadingRate {format_float(shading_rate)}\n")
     w("  # no gain or gamma here: the rtc_sky imager writes the sRGB transfer function exactly\n")
     w("  Exposure 1 1\n")
     w("  Quantize \"rgba\" 255 0 255 0.5\n")

@@ -115,6 +115,14 @@ class RTC_OT_build_terrain(bpy.types.Operator):
         mat = getattr(result, "material", None)
         self.report({"INFO"}, f"Built {obj.name if obj else 'terrain'!r} with material "
                               f"{mat.name if mat else '-'!r}")
+        plan = getattr(result, "plan", None)
+        split = ""
+        if plan is not None and settings(context).image.octaves == "near_far":
+            from ..terrain_model.quality import octave_split_text
+
+            split = octave_split_text(plan)
+            self.report({"INFO"}, split)
+        context.window_manager.rtc_octave_split = split
         return {"FINISHED"}
 
 
@@ -349,7 +357,8 @@ class RTC_OT_export_rsl(bpy.types.Operator):
                                                           if props.export_render else ""), 1):
                 result = export_renderman(model_scene(props), out,
                                           overwrite=props.export_overwrite,
-                                          render=props.export_render, noise=props.export_noise)
+                                          render=props.export_render, noise=props.export_noise,
+                                          shading_rate=props.export_shading_rate)
         except (RTCError, OSError) as err:
             panel = getattr(err, "panel_message", None)
             self.report({"ERROR"}, panel() if panel is not None else str(err))

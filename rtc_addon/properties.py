@@ -519,7 +519,11 @@ class RTC_ImageSettings(PropertyGroup):
                                  ("footprint", "Footprint",
                                   "Per layer, drop the colour and bump octaves finer than a "
                                   "pixel at the nearest terrain; a dropped colour octave keeps "
-                                  "its mean, so only detail goes")],
+                                  "its mean, so only detail goes"),
+                                 ("near_far", "Near/Far",
+                                  "Footprint near the camera and, where it is predicted to "
+                                  "pay, fewer octaves beyond a split distance (those not finer "
+                                  "than a pixel there), blended by camera distance (Cycles)")],
                           default="full")
 
 
@@ -677,6 +681,11 @@ class RTC_SceneSettings(PropertyGroup):
                                        "Cycles' own noise: Aqsis shows the Blender picture"),
                                       ("procedural", "Procedural", "Aqsis's noise() only, as the "
                                        "thesis: the same statistics, another pattern")])
+    export_shading_rate: FloatProperty(name="Shading Rate", default=1.0, min=0.05, soft_max=4.0,
+                                       description="RenderMan ShadingRate of the picture (pixels "
+                                                   "a micropolygon covers): 1 is RenderMan's "
+                                                   "usual, 0.25 agrees closer with Cycles at about "
+                                                   "1.6x Aqsis's time")
     maps_dir: StringProperty(name="Maps Folder", description="Folder for Export Maps: height, "
                              "flow, curvature, aspect, exposure EXRs and the layer weights "
                              "(// = the .blend's folder; ~/RTC Terrain until it is saved)",

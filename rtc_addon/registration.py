@@ -83,6 +83,8 @@ def register():
     presets.register()
     bpy.types.WindowManager.rtc_quality_prediction = bpy.props.StringProperty(
         name="Quality Prediction", description="What the last probe predicted", default="")
+    bpy.types.WindowManager.rtc_octave_split = bpy.props.StringProperty(
+        name="Octave Split", description="The last build's near/far octave split", default="")
     properties.set_settings_changed_callback(preview_overlay.on_settings_changed)
     for menu, func in import_menu.menus:
         menu.append(func)
@@ -111,6 +113,7 @@ def unregister():
     properties.set_settings_changed_callback(None)
     presets.unregister()
     del bpy.types.WindowManager.rtc_quality_prediction
+    del bpy.types.WindowManager.rtc_octave_split
     properties.unregister_scene_property()
     _unregister_classes()
     preview_overlay.clear_cache()

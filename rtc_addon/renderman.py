@@ -43,10 +43,11 @@ def _bake_sky(scene, fx):
 
 def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int | None = None,
                      render: bool = False, noise: str = "baked", bake_sky: bool = True,
-                     progress=None) -> RenderManResult:
+                     shading_rate: float = 1.0, progress=None) -> RenderManResult:
     """Export ``scene`` for RenderMan into ``out_dir`` and, with ``render``, render it with Aqsis.
 
-    ``noise``: "baked" (Cycles' noise pattern) or "procedural" (``export_scene``).
+    ``noise``: "baked" (Cycles' noise pattern) or "procedural" (``export_scene``);
+    ``shading_rate``: the picture's RenderMan ShadingRate (> 0; 0.25 agrees closer with Cycles).
     ``progress(text)`` gets one line per step. Raises an ``RTCError`` (ExportError,
     AqsisError) with one clear message; Aqsis is looked for before anything is written.
     """
@@ -62,7 +63,7 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
         if sky is not None:
             say(f"baked Cycles' sky for the RenderMan background ({time.monotonic() - t0:.1f} s)")
     files = export_scene(scene, out_dir, overwrite=overwrite, heightmap=hm, decimate=decimate,
-                         sky_image=sky, noise=noise)
+                         sky_image=sky, noise=noise, shading_rate=shading_rate)
     for f in files:
         say(f"wrote {f}")
     if not render:

@@ -558,6 +558,10 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
         layout.prop(im, "denoise")                # with a target: the denoiser may be chosen
         layout.prop(im, "engine")
         layout.prop(im, "octaves")
+        split = context.window_manager.rtc_octave_split
+        if im.octaves == "near_far" and split:
+            for line in textwrap.wrap(split, 40)[:4]:
+                layout.label(text=line)
         layout.prop(im, "quality")
         col = layout.column(align=True)
         col.active = im.quality == "custom"
@@ -582,6 +586,7 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
         box.prop(props, "export_overwrite")
         box.prop(props, "export_render")
         box.prop(props, "export_noise")
+        box.prop(props, "export_shading_rate")
         box.operator("rtc.export_rsl", text="Export and Render" if props.export_render
                      else "Export RSL/RIB", icon="EXPORT")
 

@@ -218,6 +218,72 @@ class LayerPlan:
         return all(t is None for t in self.colour_turbulence)
 
 
+def _octave_signature(lp) -> tuple:
+    return (tuple(None if t is None else (t.octaves, float(t.bias)) for t in lp.colour_turbulence),
+            None if lp.bump is None else lp.bump.turbulence.octaves)
+
+
+@dataclass(frozen=True)
+class SplitLevel:
+    """One step of the near/far octave split: beyond :attr:`start_m` (blended in up to
+    :attr:`end_m`) the layers :attr:`layers`, with the octaves finer than a pixel at
+    :attr:`start_m` (:attr:`footprint_m`) dropped, their means kept."""
+
+    start_m: float
+    end_m: float
+    layers: tuple
+    """LayerPlans, index for index the plan's; masks and fields as the plan's."""
+    footprint_m: float
+
+
+@dataclass(frozen=True)
+class OctaveSplit:
+    """The near/far octave split (``image.octaves = "near_far"``): the plan's own layers near
+    the camera, then each of :attr:`levels` (nearest first, bands apart) beyond its start
+    distance, blended by camera distance over its band (smoothstep)."""
+
+    levels: tuple
+    """SplitLevel, nearest first; each band ends before the next starts."""
+    predicted_ratio: float
+    """Predicted shading cost against the plan's layers everywhere (the cost model of
+    ``quality.octave_split``: noise evaluations per shading point)."""
+
+    @property
+    def start_m(self) -> float:
+        """Camera distance (m) where the first far level starts to blend in."""
+        return self.levels[0].start_m
+
+    @property
+    def end_m(self) -> float:
+        """Camera distance (m) where the first level's band ends."""
+        return self.levels[0].end_m
+
+    @property
+    def layers(self) -> tuple:
+        """The farthest level's layers (the fewest octaves)."""
+        return self.levels[-1].layers
+
+    @property
+    def far_footprint_m(self) -> float:
+        """The pixel footprint (m) the farthest level is capped at."""
+        return self.levels[-1].footprint_m
+
+    def differs(self, index: int, near: "LayerPlan") -> bool:
+        """Whether layer ``index``'s octaves change anywhere beyond ``near`` (its near plan)."""
+        return any(_octave_signature(lv.layers[index]) != _octave_signature(near)
+                   for lv in self.levels)
+
+    def stages(self, index: int, near: "LayerPlan") -> list:
+        """Layer ``index``'s distinct octave stages from near to far: [(level number or 0 for
+        near, LayerPlan)], a level kept only where its octaves differ from the stage before."""
+        out = [(0, near)]
+        for k, lv in enumerate(self.levels, start=1):
+            lp = lv.layers[index]
+            if _octave_signature(lp) != _octave_signature(out[-1][1]):
+                out.append((k, lp))
+        return out
+
+
 @dataclass(frozen=True)
 class ScenePlan:
     """The enabled layers in evaluation order (pre-order), and the terrain facts used."""
@@ -231,6 +297,10 @@ class ScenePlan:
     field_grid: object = None
     """The sample grid the analysis fields are looked up on (``terrain_fields.FieldGrid``),
     set by ``terrain.plan_for`` when :attr:`fields` is not empty."""
+    far: OctaveSplit | None = None
+    """The near/far octave split, set by ``terrain.plan_for`` for ``image.octaves =
+    "near_far"`` where it is predicted to pay (Cycles; the RSL export and the numpy
+    reference evaluate :attr:`layers` everywhere)."""
 
     @property
     def fields(self) -> tuple:

@@ -50,12 +50,14 @@ import numpy as np
 from .dicing import camera_frame
 from .heightmap import Heightmap
 from .layers import Layer, NoiseParams, iter_preorder
-from .plan import octave_table
+from .plan import OctaveSplit, SplitLevel, octave_table
 
 __all__ = ["FRONT_PATH", "QualityPick", "load_front", "front_is_current", "candidates", "pick", "apply_pick",
            "cap_root", "footprint_capped_root", "footprint_caps", "scene_octave_caps",
            "kept_octaves", "pixel_footprint_m",
-           "nearest_visible_distance", "camera_rays", "footprint_for", "ADAPTIVE_THRESHOLD"]
+           "nearest_visible_distance", "visible_distances", "camera_rays", "octave_split",
+           "octave_split_text", "plan_noise_cost", "SPLIT_BAND", "footprint_for",
+           "ADAPTIVE_THRESHOLD"]
 
 #: Where the benchmark suite writes the measured front.
 FRONT_PATH = pathlib.Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "front.json"
@@ -110,10 +112,17 @@ def camera_rays(scene, heightmap: Heightmap, grid=(64, 40)):
 
 
 def nearest_visible_distance(scene, heightmap: Heightmap, grid=(64, 40)) -> float:
-    """Distance (m) from the camera to the nearest terrain point its rays hit.
+    """Distance (m) from the camera to the nearest terrain point its rays hit; ``inf`` when
+    no ray hits the terrain (:func:`visible_distances`)."""
+    return float(np.min(visible_distances(scene, heightmap, grid)))
+
+
+def visible_distances(scene, heightmap: Heightmap, grid=(64, 40)) -> np.ndarray:
+    """Distance (m) along each of :func:`camera_rays`' rays to the terrain, ``inf`` where a
+    ray misses it: (grid[0]·grid[1],) float64, row-major over the frame.
 
     A ray march over the bilinear height field (step half a cell, then
-    bisection to 1e-4 of a cell). ``inf`` when no ray hits the terrain.
+    bisection to 1e-4 of a cell).
     """
     o, d = camera_rays(scene, heightmap, grid)
     ex, ey = heightmap.extent_m
@@ -151,7 +160,7 @@ def nearest_visible_distance(scene, heightmap: Heightmap, grid=(64, 40)) -> floa
         left = entered[idx] & ~on_map
         alive[idx[left]] = False
         entered[idx[on_map]] = True
-    return float(np.min(hit_t))
+    return hit_t
 
 
 def footprint_for(scene, heightmap: Heightmap, width_px: int | None = None,
@@ -197,11 +206,151 @@ def footprint_caps(footprint_m: float):
 
 def scene_octave_caps(scene, heightmap: Heightmap):
     """The ``plan_scene`` caps ``scene.image.octaves`` asks for: None ("full"), or
-    :func:`footprint_caps` at the footprint of the scene's nearest visible terrain."""
-    if getattr(scene.image, "octaves", "full") != "footprint":
+    :func:`footprint_caps` at the footprint of the scene's nearest visible terrain
+    ("footprint", and the near part of "near_far")."""
+    if getattr(scene.image, "octaves", "full") not in ("footprint", "near_far"):
         return None
     return footprint_caps(footprint_for(scene, heightmap)["footprint_m"])
 
+
+# ---------------------------------------------------------------------------
+# the near/far octave split
+# ---------------------------------------------------------------------------
+
+#: The far layers blend in over camera distances D .. SPLIT_BAND·D (smoothstep).
+SPLIT_BAND = 1.25
+#: A split is made only where the cost model predicts at least this share of the shading
+#: saved against the near layers everywhere (the band evaluates both halves). The model ran
+#: up to 5 % optimistic (benchmarks/bench_octave_split.py: Alpine valley predicted ×0.95,
+#: measured ×1.00), so a smaller predicted saving is not taken.
+SPLIT_MIN_SAVING = 0.08
+#: A level is added to the split only while it saves at least this share of the shading.
+SPLIT_STEP_SAVING = 0.02
+#: At most this many split levels (each a Mix Shader per changed layer).
+SPLIT_MAX_LEVELS = 4
+#: Cost model: noise evaluations a shading point costs besides the layers' octaves (the
+#: terrain inputs, the masks, the BSDFs and light sampling), in Noise-node evaluations.
+SPLIT_BASE_COST = 8.0
+
+
+def plan_noise_cost(layers) -> float:
+    """Noise evaluations of a shading point through ``layers`` (LayerPlans): every colour and
+    crossover octave once, every bump octave three times (the Bump node evaluates its height
+    at the point and two offsets, design notes §2), plus :data:`SPLIT_BASE_COST`."""
+    n = SPLIT_BASE_COST
+    for lp in layers:
+        n += sum(t.octaves for t in lp.colour_turbulence if t is not None)
+        if lp.bump is not None:
+            n += 3 * lp.bump.turbulence.octaves
+        if lp.crossover is not None:
+            n += lp.crossover.octaves
+    return float(n)
+
+
+def _wavelengths(layers) -> np.ndarray:
+    out = []
+    for lp in layers:
+        ts = [t for t in lp.colour_turbulence if t is not None]
+        if lp.bump is not None:
+            ts.append(lp.bump.turbulence)
+        for t in ts:
+            f = np.asarray(t.frequencies, dtype=np.float64)
+            out += list(1.0 / f[f > 0])
+    return np.unique(np.asarray(out, dtype=np.float64))
+
+
+def _octave_count(layers) -> int:
+    return sum(sum(t.octaves for t in lp.colour_turbulence if t is not None)
+               + (lp.bump.turbulence.octaves if lp.bump is not None else 0) for lp in layers)
+
+
+def octave_split_text(plan) -> str:
+    """One line on ``plan``'s near/far octave split (``image.octaves = "near_far"``)."""
+    f = getattr(plan, "far", None)
+    if f is None:
+        return (f"no near/far octave split: none is predicted to save {SPLIT_MIN_SAVING:.0%} "
+                "of the shading here, the footprint cap holds everywhere")
+    n = _octave_count(plan.layers) - _octave_count(f.layers)
+    at = ", ".join(f"{lv.start_m:.0f}" for lv in f.levels)
+    steps = len(f.levels)
+    return (f"near/far octave split at {at} m ({steps} step{'s' if steps != 1 else ''}, each "
+            f"blended over ×{SPLIT_BAND:g} of its distance): beyond {f.levels[-1].end_m:.0f} m "
+            f"{n} octave{'s' if n != 1 else ''} fewer over the layers (finer than "
+            f"{f.far_footprint_m:.2f} m, a pixel there; means kept), predicted shading "
+            f"×{f.predicted_ratio:.2f}")
+
+
+def _split_cost(hit: np.ndarray, starts, costs) -> float:
+    """Predicted noise evaluations over the rays ``hit`` (distances) for levels starting at
+    ``starts`` (sorted) with ``costs`` = [near, level 1, …]: the band of a level pays for it
+    and the stage before it."""
+    per = np.full(hit.shape, costs[0], dtype=np.float64)
+    for k, d in enumerate(starts, start=1):
+        per = np.where(hit >= d, costs[k] + (hit < SPLIT_BAND * d) * costs[k - 1], per)
+    return float(per.sum())
+
+
+def octave_split(scene, heightmap: Heightmap, near, planner, grid=(64, 40),
+                 min_saving: float = SPLIT_MIN_SAVING, max_levels: int = SPLIT_MAX_LEVELS,
+                 force: bool = False):
+    """The near/far split for ``near`` (a ScenePlan, the scene's footprint cap), or None
+    where none is predicted to save ``min_saving`` (:data:`SPLIT_MIN_SAVING`) of the shading.
+
+    ``planner(caps)`` compiles the scene with ``plan_scene(octave_caps=caps)``. Candidate
+    split distances D are those beyond which one more of ``near``'s octaves is finer than a
+    pixel (wavelength / footprint per metre of distance); a level at D has the layers of
+    :func:`footprint_caps` at the footprint at D. The predicted cost counts, over the camera's
+    rays (:func:`visible_distances`), each ray's noise evaluations (:func:`plan_noise_cost`)
+    at the stage its distance falls in, both stages in a band D … ``SPLIT_BAND``·D. Levels
+    are added greedily, the one that saves most first, while one saves at least
+    :data:`SPLIT_STEP_SAVING` (at most ``max_levels``; bands never overlap). ``force``
+    returns the split even where it is predicted not to pay (at least the best single level;
+    for measuring what the chooser declines). Returns ``plan.OctaveSplit``.
+    """
+    t = visible_distances(scene, heightmap, grid)
+    hit = t[np.isfinite(t)]
+    if hit.size == 0:
+        return None
+    per_m = 2.0 * math.tan(math.radians(scene.camera.fov_deg) / 2.0) / int(scene.image.width)
+    c_near = plan_noise_cost(near.layers)
+    d0, d1 = float(hit.min()), float(hit.max())
+    cands = {}
+    for lam in _wavelengths(near.layers):
+        start = float(lam / per_m) * (1.0 + 1e-6)      # octaves of this wavelength drop beyond
+        if d0 < start < d1:
+            far = planner(footprint_caps(start * per_m))
+            cands[start] = (far, plan_noise_cost(far.layers))
+    full_cost = hit.size * c_near
+    chosen: list = []
+    cost = full_cost
+    while len(chosen) < max_levels:
+        best = None
+        for d in cands:
+            if d in chosen:
+                continue
+            starts = sorted(chosen + [d])
+            if any(b < SPLIT_BAND * a for a, b in zip(starts, starts[1:])):
+                continue                                  # bands must not overlap
+            costs = [c_near] + [cands[x][1] for x in starts]
+            if any(b >= a for a, b in zip(costs, costs[1:])):
+                continue                                  # each level must drop octaves
+            trial = _split_cost(hit, starts, costs)
+            if best is None or trial < best[0]:
+                best = (trial, d)
+        if best is None or (cost - best[0]) / full_cost < SPLIT_STEP_SAVING:
+            break
+        cost = best[0]
+        chosen = sorted(chosen + [best[1]])
+    ratio = cost / full_cost
+    if force and not chosen and cands:             # the best single level, saving or not
+        d = min(cands, key=lambda x: _split_cost(hit, [x], [c_near, cands[x][1]]))
+        chosen = [d]
+        ratio = _split_cost(hit, chosen, [c_near, cands[d][1]]) / full_cost
+    if not chosen or (not force and ratio > 1.0 - min_saving):
+        return None
+    levels = tuple(SplitLevel(start_m=d, end_m=SPLIT_BAND * d, layers=cands[d][0].layers,
+                              footprint_m=d * per_m) for d in chosen)
+    return OctaveSplit(levels=levels, predicted_ratio=float(ratio))
 
 def footprint_capped_root(root: Layer, footprint_m: float) -> Layer:
     """A copy of the tree with each layer's colour and bump octaves finer than the footprint

@@ -136,7 +136,10 @@ class ImageSpec:
     octaves: str = "full"
     """"full": every noise octave; "footprint": per layer, the colour and bump octaves finer
     than a pixel at the nearest visible terrain are dropped, each dropped colour octave
-    replaced by its mean (only detail goes, not brightness)."""
+    replaced by its mean (only detail goes, not brightness); "near_far": that cap near the
+    camera and, where it is predicted to pay, fewer octaves (those not finer than a pixel
+    at the split distance) beyond a split distance, blended by camera distance (Cycles;
+    ``plan.OctaveSplit``)."""
     engine: str = "cycles"
     """"cycles", "eevee" (``samples`` are then EEVEE's render samples), or "auto": with a
     target (quality, max_error, time_budget_s) the probe measures EEVEE too and takes it
@@ -160,8 +163,9 @@ QUALITY_LEVELS = {"draft": 0.04, "preview": 0.02, "final": 0.01}
 
 #: ``image.engine``: Cycles, EEVEE, or whichever a quality target's probe predicts best.
 ENGINES = ("cycles", "eevee", "auto")
-#: ``image.octaves``: every octave, or the footprint cap (dropped octaves keep their mean).
-OCTAVE_MODES = ("full", "footprint")
+#: ``image.octaves``: every octave, the footprint cap (dropped octaves keep their mean), or
+#: that cap near the camera and a coarser one far away.
+OCTAVE_MODES = ("full", "footprint", "near_far")
 SKY_KINDS = ("colour", "physical")
 HAZE_METHODS = ("depth", "volume")
 

@@ -154,12 +154,20 @@ def plan_for(scene: Scene, heightmap: Heightmap, **quality) -> ScenePlan:
     refer to an invisible level.
     """
     level = water_level_m(scene, heightmap.range_m)
+    split = "octave_caps" not in quality and scene.image.octaves == "near_far"
     if "octave_caps" not in quality and scene.image.octaves != "full":
         from .quality import scene_octave_caps
 
         quality = {**quality, "octave_caps": scene_octave_caps(scene, heightmap)}
     plan = plan_scene(scene.root, heightmap.range_m, max_coordinate_m(heightmap),
                       water_level_m=level, **quality)
+    if split:
+        from .quality import octave_split
+
+        def planner(caps):
+            return plan_scene(scene.root, heightmap.range_m, max_coordinate_m(heightmap),
+                              water_level_m=level, **{**quality, "octave_caps": caps})
+        plan = dataclasses.replace(plan, far=octave_split(scene, heightmap, plan, planner))
     if plan.fields:
         from .terrain_fields import field_grid, field_notes
 

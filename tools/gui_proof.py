@@ -186,10 +186,14 @@ def step_conditions_shot(win, area):
 
 
 def step_predict(win, area):
-    """Render › Quality Draft, then Predict: the probe's choice shows in the panel before
-    Render is pressed (a small image, so the probe takes seconds)."""
+    """Render › Octaves Near/Far and Build (the panel says what split the model chose), then
+    Quality Draft and Predict: the probe's choice shows in the panel before Render is
+    pressed (a small image, so the probe takes seconds)."""
     im = bpy.context.scene.rtc.image
-    im.width, im.height, im.quality = 160, 100, "draft"
+    im.width, im.height, im.quality, im.octaves = 160, 100, "draft", "near_far"
+    with bpy.context.temp_override(window=win, area=area):
+        say("build", bpy.ops.rtc.build_terrain())
+    say("octave split", bpy.context.window_manager.rtc_octave_split)
     with bpy.context.temp_override(window=win, area=area):
         say("predict", bpy.ops.rtc.predict_quality())
     say("prediction", bpy.context.window_manager.rtc_quality_prediction)

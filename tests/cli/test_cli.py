@@ -106,6 +106,7 @@ def no_temp_files(folder: pathlib.Path):
      "not allowed with argument --samples"),
     (["render", "x.toml", "--out", "o.png", "--engine", "workbench"],
      "--engine: invalid choice: 'workbench'"),
+    (["export-rsl", "x.toml", "--out", "d", "--shading-rate", "0"], "'0' must be > 0"),
     (["frobnicate"], "frobnicate"),
 ])
 def test_usage_errors_are_one_line(argv, needle, capsys, tmp_path, monkeypatch):
@@ -282,6 +283,28 @@ def test_render_with_a_named_quality(tmp_path):
     (tmp_path / "both.toml").write_text(text)
     proc = run_rtc("render", tmp_path / "both.toml", "--out", tmp_path / "x.png", cwd=tmp_path)
     assert_one_line_error(proc, "image.quality", "choose one")
+
+
+@pytest.mark.render
+def test_render_with_the_near_far_octave_split(tmp_path):
+    """--octaves near_far: the quality line names the split the model chose for this camera
+    and width (the vista study scene: a split pays), and the render finishes."""
+    import dataclasses
+
+    from rtc_terrain.terrain_model import quality, terrain
+    from rtc_terrain.terrain_model.scene_io import load_scene
+
+    src = ROOT / "benchmarks" / "scenes" / "vista.toml"
+    spec = load_scene(src)
+    spec = dataclasses.replace(spec, image=dataclasses.replace(spec.image, width=160, height=100,
+                                                               octaves="near_far"))
+    plan = terrain.plan_for(spec, terrain.load_terrain(spec))
+    assert plan.far is not None
+    proc = run_rtc("render", src, "--out", tmp_path / "v.png", "--res", "160x100", "--samples",
+                   "1", "--octaves", "near_far", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert f"rtc: quality: {quality.octave_split_text(plan)}" in proc.stdout.splitlines()
+    assert (tmp_path / "v.png").is_file()
 
 
 @pytest.mark.render

@@ -88,6 +88,7 @@ def test_rib_parses_with_balanced_blocks_and_the_expected_requests(tmp_path):
     assert doc.one("Format").args == [640.0, 400.0, 1.0]
     assert doc.one("PixelSamples").args == [6.0, 6.0]                       # ceil(sqrt(32))
     assert doc.one("Display").args == ["terrain.tiff", "file", "rgb"]
+    assert doc.one("ShadingRate").args == [1.0]                            # RenderMan's usual
     assert full.one("Option").args == ["searchpath"] and full.one("Option").params["shader"] == [".:&"]
     proj = doc.one("Projection")
     assert proj.args == ["perspective"]
@@ -480,3 +481,18 @@ def test_rib_parser_accepts_a_small_scene():
 def test_rib_parser_rejects_malformed_rib(text, message):
     with pytest.raises(rp.RIBError, match=message.replace("[", r"\[").replace("]", r"\]")):
         rp.parse_rib(text)
+
+
+def test_shading_rate_is_the_users(tmp_path):
+    """``shading_rate`` (rtc export-rsl --shading-rate, Export › Shading Rate) is the
+    picture's ShadingRate; a value that is not > 0 is one ExportError naming it, nothing
+    written."""
+    from rtc_terrain.rsl_export.rsl_writer import ExportError
+
+    _, doc, _ = export(tmp_path, scene_with(camera=WHOLE_MAP), shading_rate=0.25)
+    assert doc.one("ShadingRate").args == [0.25]
+    for bad in (0.0, -1.0, float("nan"), True):
+        with pytest.raises(ExportError, match="shading rate") as exc:
+            export(tmp_path, scene_with(camera=WHOLE_MAP), name=f"bad{bad}", shading_rate=bad)
+        assert "--shading-rate" in str(exc.value)
+        assert not (tmp_path / f"bad{bad}").exists()

@@ -388,6 +388,9 @@ def test_real_blender_newcomer_first_minutes(extension_zip, tmp_path):
                for ln in lines)
     assert (tmp_path / "home" / "RTC Terrain" / "rtc_render.png").stat().st_size > 0
     assert any(ln.startswith("coverage on {'FINISHED'}") for ln in lines[-6:])  # by analysis
+    assert "build {'FINISHED'}" in lines                            # Render › Octaves Near/Far
+    assert any(ln.startswith("octave split ") and "octave split" in ln[len("octave split "):]
+               for ln in lines), lines
     assert "predict {'FINISHED'}" in lines                          # Render › Quality Draft
     assert any(re.fullmatch(r"prediction \d+ samples?( \+ denoiser)?: predicted [\d.]+ s, "
                             r"error 0\.0[0-3]\d\d", ln) for ln in lines), lines

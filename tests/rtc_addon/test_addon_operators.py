@@ -846,3 +846,21 @@ def test_quality_target_from_the_panel(props, tmp_path):
     props.image.max_error, props.image.time_budget_s = 0.0, 0.001
     with pytest.raises(RuntimeError, match="Time Budget 0.001: one sample already takes"):
         bpy.ops.rtc.render_image()
+
+
+def test_build_reports_the_octave_split(props):
+    """Render › Octaves › Near/Far: Build says the split the model chose (here none: a 17×17
+    map's octaves are not worth one), for the Render panel; another mode clears it."""
+    from rtc_terrain.terrain_model.quality import octave_split_text
+    from rtc_terrain.rtc_addon import convert
+    from rtc_terrain.terrain_model.terrain import load_terrain, plan_for
+
+    small_generator(props, 17)
+    props.image.octaves = "near_far"
+    assert bpy.ops.rtc.build_terrain() == {"FINISHED"}
+    spec = convert.props_to_scene(props)
+    want = octave_split_text(plan_for(spec, load_terrain(spec)))
+    assert bpy.context.window_manager.rtc_octave_split == want and "octave split" in want
+    props.image.octaves = "full"
+    assert bpy.ops.rtc.build_terrain() == {"FINISHED"}
+    assert bpy.context.window_manager.rtc_octave_split == ""

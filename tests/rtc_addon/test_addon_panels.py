@@ -358,3 +358,24 @@ def test_import_operator_draw(props):
                                                        **values), bpy.context)
     text = " ".join(kw.get("text", "") for name, _, kw in log if name == "label")
     assert text.startswith("From the file") and "87 × 61 samples" in text
+
+
+def test_render_panel_shows_the_octave_split(props):
+    """Render › Octaves › Near/Far: the last build's split line is drawn under it (wrapped);
+    not with another octave mode."""
+    wm = bpy.context.window_manager
+    text = ("near/far octave split at 433 m (blended to 541 m): beyond it 33 octaves fewer "
+            "over the layers")
+    wm.rtc_octave_split = text
+    try:
+        props.image.octaves = "near_far"
+        labels = [kw.get("text", "") for name, _, kw in draw_all(bpy.context)["RTC_PT_render"]
+                  if name == "label"]
+        assert " ".join(lb for lb in labels if lb).find("split at 433 m") >= 0
+        props.image.octaves = "footprint"
+        labels = [kw.get("text", "") for name, _, kw in draw_all(bpy.context)["RTC_PT_render"]
+                  if name == "label"]
+        assert not any("433 m" in lb for lb in labels)
+    finally:
+        wm.rtc_octave_split = ""
+        props.image.octaves = "full"

@@ -393,3 +393,106 @@ def test_image_engine_round_trips_and_is_checked():
     scene.image.engine = "workbench"
     with pytest.raises(SceneValidationError, match="image.engine: 'workbench'"):
         validate_scene(scene)
+
+
+# ---------------------------------------------------------------------------
+# the near/far octave split
+# ---------------------------------------------------------------------------
+
+def _with_octaves(scene, mode, width=320, height=200):
+    import dataclasses
+    return dataclasses.replace(scene, image=dataclasses.replace(scene.image, octaves=mode,
+                                                                width=width, height=height))
+
+
+def test_near_far_split_where_it_pays():
+    """The vista (a low camera over 4 km, eight octaves a layer): a split beyond the nearest
+    terrain, far layers with fewer octaves (their means kept), masks untouched, predicted
+    cheaper than the footprint cap by at least SPLIT_MIN_SAVING."""
+    from rtc_terrain.terrain_model import terrain
+    from rtc_terrain.terrain_model.scene_io import load_scene
+
+    scene = _with_octaves(load_scene(ROOT / "benchmarks" / "scenes" / "vista.toml"), "near_far")
+    hm = terrain.load_terrain(scene)
+    plan = terrain.plan_for(scene, hm)
+    near = terrain.plan_for(_with_octaves(scene, "footprint"), hm)
+    def sig(layers):
+        return [[None if t is None else (t.frequencies.tolist(), float(t.bias))
+                 for t in (*lp.colour_turbulence, lp.bump and lp.bump.turbulence)]
+                for lp in layers]
+    assert near.far is None and sig(plan.layers) == sig(near.layers)   # near: footprint cap
+    f = plan.far
+    assert f is not None
+    dist = Q.visible_distances(scene, hm)
+    dist = dist[np.isfinite(dist)]
+    assert dist.min() < f.start_m < dist.max()
+    assert f.end_m == pytest.approx(Q.SPLIT_BAND * f.start_m)
+    assert f.predicted_ratio <= 1 - Q.SPLIT_MIN_SAVING
+    assert Q.plan_noise_cost(f.layers) < Q.plan_noise_cost(plan.layers)
+    for lv in f.levels:
+        assert lv.end_m == pytest.approx(Q.SPLIT_BAND * lv.start_m)
+        assert lv.footprint_m == pytest.approx(Q.pixel_footprint_m(
+            lv.start_m, scene.camera.fov_deg, scene.image.width))
+    assert 1 <= len(f.levels) <= Q.SPLIT_MAX_LEVELS
+    assert all(b.start_m >= a.end_m for a, b in zip(f.levels, f.levels[1:]))   # bands apart
+    costs = [Q.plan_noise_cost(plan.layers)] + [Q.plan_noise_cost(lv.layers) for lv in f.levels]
+    assert all(b < a for a, b in zip(costs, costs[1:]))         # each level drops octaves
+    for a, b in zip(plan.layers, f.layers):
+        assert (a.mask_terms, a.crossover is None) == (b.mask_terms, b.crossover is None)
+        for t, u in zip(a.colour_turbulence, b.colour_turbulence):
+            if t is not None and u.octaves < t.octaves:
+                assert u.bias > t.bias                   # the dropped octaves' mean stays
+                assert 1.0 / float(u.frequencies[-1]) >= f.far_footprint_m > 1.0 / float(
+                    t.frequencies[u.octaves])
+    assert any(f.differs(i, lp) for i, lp in enumerate(plan.layers))
+    text = Q.octave_split_text(plan)
+    assert text.startswith(f"near/far octave split at {f.start_m:.0f}")
+    assert f"×{f.predicted_ratio:.2f}" in text and f"beyond {f.levels[-1].end_m:.0f} m" in text
+
+
+def test_near_far_declines_where_it_does_not_pay():
+    """The default preset at 320×200: its octaves are coarse, a split would save little
+    (predicted above 1 − SPLIT_MIN_SAVING) — no split, the footprint cap, and the line says so."""
+    import dataclasses
+
+    from rtc_terrain.terrain_model import terrain
+    from rtc_terrain.terrain_model.plan import plan_scene
+    from rtc_terrain.terrain_model.scene_io import load_scene
+
+    scene = _with_octaves(load_scene(ROOT / "scenes" / "default.toml"), "near_far")
+    hm = terrain.load_terrain(scene)
+    plan = terrain.plan_for(scene, hm)
+    assert plan.far is None
+    assert "no near/far octave split" in Q.octave_split_text(plan)
+
+    def planner(caps):
+        return plan_scene(scene.root, hm.range_m, terrain.max_coordinate_m(hm), octave_caps=caps)
+    forced = Q.octave_split(scene, hm, plan, planner, force=True)
+    assert forced is not None and forced.predicted_ratio > 1 - Q.SPLIT_MIN_SAVING
+    # a camera that sees no terrain: nothing to split
+    sky = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, pitch_deg=60.0))
+    assert Q.octave_split(sky, hm, plan, planner, force=True) is None
+
+
+def test_plan_noise_cost_counts_bump_octaves_three_times():
+    from rtc_terrain.terrain_model.layers import BumpParams, Layer, NoiseParams
+    from rtc_terrain.terrain_model.plan import plan_scene
+
+    root = Layer("r", colours=[(0.1, 0.1, 0.1), (0.9, 0.8, 0.7), (0.2, 0.3, 0.1), (0.7, 0.9, 0.3)],
+                 colour_noise=NoiseParams(0.1, 1.0, 4, 0.5),
+                 bump=BumpParams(True, NoiseParams(0.3, 0.5, 5, 0.5), 0.2))
+    plan = plan_scene(root, 10.0)
+    lp = plan.layers[0]
+    colour = sum(t.octaves for t in lp.colour_turbulence if t is not None)
+    assert colour >= 4 and lp.bump.turbulence.octaves == 5
+    assert Q.plan_noise_cost(plan.layers) == Q.SPLIT_BASE_COST + colour + 15
+
+
+def test_near_far_is_a_scene_setting():
+    from rtc_terrain.terrain_model.scene import validate_scene
+    from rtc_terrain.terrain_model.scene_io import dumps_scene, load_scene, loads_scene
+
+    scene = load_scene(ROOT / "scenes" / "default.toml")
+    scene.image.octaves = "near_far"
+    validate_scene(scene)
+    assert loads_scene(dumps_scene(scene)).image.octaves == "near_far"
