@@ -33,15 +33,16 @@ import pathlib
 import sys
 import time
 
+import numpy as np
+
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import _metrics as M  # noqa: E402
 import _render as R  # noqa: E402
 from _common import ROOT, machine  # noqa: E402
 
 from rtc_terrain.terrain_model import quality as Q  # noqa: E402
-from rtc_terrain.terrain_model.plan import plan_scene  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
-from rtc_terrain.terrain_model.terrain import max_coordinate_m, plan_for  # noqa: E402
+from rtc_terrain.terrain_model.terrain import octave_planner, plan_for  # noqa: E402
 
 DOCS = ROOT / "docs" / "benchmarks"
 STUDY = ROOT / "benchmarks" / "scenes"
@@ -60,10 +61,7 @@ def plans(spec, hm):
     full = plan_for(with_mode("full"), hm)
     footprint = plan_for(with_mode("footprint"), hm)
     near_far = plan_for(with_mode("near_far"), hm)
-
-    def planner(caps):
-        return plan_scene(spec.root, hm.range_m, max_coordinate_m(hm), octave_caps=caps)
-    split = Q.octave_split(spec, hm, footprint, planner, force=True)
+    split = Q.octave_split(spec, hm, footprint, octave_planner(spec, hm), force=True)
     forced = dataclasses.replace(footprint, far=split) if split is not None else None
     return {"full": full, "footprint": footprint, "near_far": near_far, "forced": forced}
 
@@ -104,12 +102,12 @@ def run_scene(name, res, spp, repeats, log=print):
                 "noise_cost_near": Q.plan_noise_cost(plan.layers),
                 "noise_cost_far": Q.plan_noise_cost(f.layers)}
     hit = Q.visible_distances(spec, s.heightmap)
-    hit = hit[[math.isfinite(v) for v in hit]]
+    hit = hit[np.isfinite(hit)]
     row = {"scene": name, "size": f"{res[0]}x{res[1]}", "samples": spp,
            "seconds": times, "rmse_vs_full": err, "noise_floor": floor,
            "noise_cost": {k: Q.plan_noise_cost(p.layers) for k, p in ps.items() if p is not None},
            "split": split_info(ps["near_far"]), "forced_split": split_info(ps["forced"]),
-           "distance_m": {"min": float(hit.min()), "median": float(sorted(hit)[len(hit) // 2]),
+           "distance_m": {"min": float(hit.min()), "median": float(np.median(hit)),
                           "max": float(hit.max())} if len(hit) else None}
     fs = row["forced_split"]
     log(f"{name}: full {times['full']:.2f} s; footprint ×{times['footprint'] / times['full']:.2f}"

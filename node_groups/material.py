@@ -115,7 +115,8 @@ class _Builder:
         self.aovs = aov_outputs
         self._aov_row = 0
         self._fields = {}
-        self._suffix = ""          # " Far" while the far half of a split is built
+        self._suffix = ""          # " Far<k>" while a split level's stage is built
+        self._splits = {}          # split level -> its factor socket, built once
 
     # -- helpers ---------------------------------------------------------
     def node(self, idname, name, location, **props):
@@ -213,22 +214,22 @@ class _Builder:
     def split_factor(self, level: int):
         """``RTC Split <level>``: 0 nearer than the level's start, 1 beyond its end (smoothstep
         of the camera distance, clamped, so Cycles can skip either side); built once."""
-        name = f"{PREFIX}Split {level}"
-        node = self.tree.nodes.get(name)
-        if node is not None:
-            return node.outputs["Result"]
-        cam = self.tree.nodes.get(f"{PREFIX}Split Distance")
-        if cam is None:
-            cam = self.node("ShaderNodeCameraData", f"{PREFIX}Split Distance", (_X_INPUTS, 900.0))
+        if level in self._splits:
+            return self._splits[level]
+        if not self._splits:
+            self._distance = self.node("ShaderNodeCameraData", f"{PREFIX}Split Distance",
+                                       (_X_INPUTS, 900.0)).outputs["View Distance"]
         lv = self.plan.far.levels[level - 1]
-        mr = self.node("ShaderNodeMapRange", name, (_X_TURB, 900.0 + 260.0 * level),
+        mr = self.node("ShaderNodeMapRange", f"{PREFIX}Split {level}",
+                       (_X_TURB, 900.0 + 260.0 * level),
                        interpolation_type="SMOOTHSTEP", clamp=True)
-        link(self.tree, cam.outputs["View Distance"], mr.inputs["Value"])
+        link(self.tree, self._distance, mr.inputs["Value"])
         mr.inputs["From Min"].default_value = float(lv.start_m)
         mr.inputs["From Max"].default_value = float(lv.end_m)
         mr.inputs["To Min"].default_value = 0.0
         mr.inputs["To Max"].default_value = 1.0
-        return mr.outputs["Result"]
+        self._splits[level] = mr.outputs["Result"]
+        return self._splits[level]
 
     def near_far(self, lp: LayerPlan, near_closure, y):
         """Layer ``lp``'s closure over its octave stages near to far (``OctaveSplit.stages``),

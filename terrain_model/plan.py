@@ -270,8 +270,7 @@ class OctaveSplit:
 
     def differs(self, index: int, near: "LayerPlan") -> bool:
         """Whether layer ``index``'s octaves change anywhere beyond ``near`` (its near plan)."""
-        return any(_octave_signature(lv.layers[index]) != _octave_signature(near)
-                   for lv in self.levels)
+        return len(self.stages(index, near)) > 1
 
     def stages(self, index: int, near: "LayerPlan") -> list:
         """Layer ``index``'s distinct octave stages from near to far: [(level number or 0 for

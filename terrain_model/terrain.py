@@ -18,7 +18,8 @@ from .plan import ScenePlan, plan_scene
 from .reference import LightingSetup
 from .scene import Scene, TerrainSpec
 
-__all__ = ["resolve_path", "decimate", "load_terrain", "max_coordinate_m", "plan_for", "fields_for",
+__all__ = ["resolve_path", "decimate", "load_terrain", "max_coordinate_m", "plan_for", "octave_planner",
+           "fields_for",
            "sun_direction", "lighting_for", "terrain_height_at", "erosion_volumes"]
 
 
@@ -146,6 +147,19 @@ def max_coordinate_m(heightmap: Heightmap) -> float:
     return float(max(ex / 2, ey / 2, heightmap.range_m, 1.0))
 
 
+def octave_planner(scene: Scene, heightmap: Heightmap, **quality):
+    """``planner(octave_caps) -> ScenePlan``: the scene's layer tree compiled for this terrain
+    (water level, coordinate bound) with the given ``plan_scene`` caps (None = every octave);
+    ``quality`` are further ``plan_scene`` options. What the near/far split compiles its
+    levels with (``quality.octave_split``)."""
+    level = water_level_m(scene, heightmap.range_m)
+
+    def planner(caps):
+        return plan_scene(scene.root, heightmap.range_m, max_coordinate_m(heightmap),
+                          water_level_m=level, octave_caps=caps, **quality)
+    return planner
+
+
 def plan_for(scene: Scene, heightmap: Heightmap, **quality) -> ScenePlan:
     """Compile the scene's layer tree for this terrain.
 
@@ -154,19 +168,18 @@ def plan_for(scene: Scene, heightmap: Heightmap, **quality) -> ScenePlan:
     refer to an invisible level.
     """
     level = water_level_m(scene, heightmap.range_m)
-    split = "octave_caps" not in quality and scene.image.octaves == "near_far"
-    if "octave_caps" not in quality and scene.image.octaves != "full":
+    given = "octave_caps" in quality                 # explicit caps: no scene cap, no split
+    caps = quality.pop("octave_caps", None)
+    split = not given and scene.image.octaves == "near_far"
+    if not given and scene.image.octaves != "full":
         from .quality import scene_octave_caps
 
-        quality = {**quality, "octave_caps": scene_octave_caps(scene, heightmap)}
-    plan = plan_scene(scene.root, heightmap.range_m, max_coordinate_m(heightmap),
-                      water_level_m=level, **quality)
+        caps = scene_octave_caps(scene, heightmap)
+    planner = octave_planner(scene, heightmap, **quality)
+    plan = planner(caps)
     if split:
         from .quality import octave_split
 
-        def planner(caps):
-            return plan_scene(scene.root, heightmap.range_m, max_coordinate_m(heightmap),
-                              water_level_m=level, **{**quality, "octave_caps": caps})
         plan = dataclasses.replace(plan, far=octave_split(scene, heightmap, plan, planner))
     if plan.fields:
         from .terrain_fields import field_grid, field_notes

@@ -456,7 +456,6 @@ def test_near_far_declines_where_it_does_not_pay():
     import dataclasses
 
     from rtc_terrain.terrain_model import terrain
-    from rtc_terrain.terrain_model.plan import plan_scene
     from rtc_terrain.terrain_model.scene_io import load_scene
 
     scene = _with_octaves(load_scene(ROOT / "scenes" / "default.toml"), "near_far")
@@ -464,9 +463,7 @@ def test_near_far_declines_where_it_does_not_pay():
     plan = terrain.plan_for(scene, hm)
     assert plan.far is None
     assert "no near/far octave split" in Q.octave_split_text(plan)
-
-    def planner(caps):
-        return plan_scene(scene.root, hm.range_m, terrain.max_coordinate_m(hm), octave_caps=caps)
+    planner = terrain.octave_planner(scene, hm)
     forced = Q.octave_split(scene, hm, plan, planner, force=True)
     assert forced is not None and forced.predicted_ratio > 1 - Q.SPLIT_MIN_SAVING
     # a camera that sees no terrain: nothing to split
