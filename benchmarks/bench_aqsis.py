@@ -85,11 +85,12 @@ def _sized(scene, w, h, samples):
                                                                 samples=samples, denoise=False))
 
 
-def cycles_render(scene, samples: int, work: pathlib.Path):
-    """sRGB image (H, W, 3), alpha-free, and {layer index: effective mask} from Cycles AOVs."""
+def cycles_render(scene, samples: int, work: pathlib.Path, material=build_terrain_material):
+    """sRGB image (H, W, 3), alpha-free, and {layer index: effective mask} from Cycles AOVs
+    (``material``: the terrain material's builder)."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     sc = bpy.context.scene
-    builder = functools.partial(build_terrain_material, aov_outputs=True)
+    builder = functools.partial(material, aov_outputs=True)
     t0 = time.perf_counter()
     result = build_scene(scene, sc, samples=samples, material_builder=builder)
     declare_aovs(sc.view_layers[0], result.material)

@@ -23,9 +23,10 @@ would not fit):
   diced by Cycles to :data:`DICING_PX` pixels; Blender 5.0 has it on the
   Subdivision modifier, 4.2 – 4.4 in the Experimental feature set.
 
-Height and slope for the layer masks then come from the displaced surface, as on
-the full mesh (``terrain_inputs``: Texture Coordinate › Object and the smooth
-normal Cycles computes after displacement).
+Height and slope for the layer masks then come from the displaced surface
+(``terrain_inputs``: Texture Coordinate › Object and the smooth normal Cycles computes
+after displacement); the full mesh reads the B-spline surface's normal instead
+(``material.surface_normal``), which here would need a second map-sized texture.
 """
 
 from __future__ import annotations

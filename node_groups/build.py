@@ -236,12 +236,16 @@ def build_scene(scene_spec: Scene, bpy_scene=None, *, samples: int | None = None
     width, height = resolution or (scene_spec.image.width, scene_spec.image.height)
     method, _est, notes = terrain_method(hm, t, width, height, method, scene=scene_spec)
     warnings += notes
+    if method == "adaptive" and plan.surface_grid is not None:
+        # the displaced dicing is the surface there: no second map-sized texture for the normal
+        plan = dataclasses.replace(plan, surface_grid=None)
 
     # ---- create: bpy ----------------------------------------------------------------
     bpy_scene = bpy_scene if bpy_scene is not None else bpy.context.scene
     with rollback_on_error():
         fields = _field_textures.ensure_field_images(plan, hm, pack=method != "adaptive")
         _field_textures.remove_field_images(keep={img.name for img in fields})
+        _field_textures.ensure_surface_image(plan, hm, pack=method != "adaptive")
         material = _material(plan, ambient_rgb, material_builder)
         terrain = _mesh.build_terrain_object(
             hm, name=TERRAIN_NAME, collection=None if bpy.data.objects.get(TERRAIN_NAME)

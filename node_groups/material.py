@@ -21,6 +21,10 @@ tagged ``rtc_generated``; layer i is the i-th layer in pre-order):
     light), which the scene set-up arranges;
   - ``shading="unlit"``: ``RTC L<i> Unlit``, an Emission of Ct with strength 1,
     so the Combined pass shows the tree-resolved unlit colour (tests);
+* where a layer reads the smooth normal (slope or aspect limits; ``plan.surface_grid``),
+  the B-spline surface's normal and slope (:func:`surface_normal`, nodes ``RTC Surface
+  …``) replace the Terrain Inputs' mesh normal for the masks and the AOVs, so a layer's
+  edge does not move with the mesh's subdivision;
 * per analysis field the plan reads (``plan.fields``), ``RTC Field <name>``: its image
   (``field_textures``) at the object position (:func:`field_lookup`), shared by every
   Resolve group that reads it (AOV ``rtc_field_<name>``);
@@ -69,7 +73,7 @@ import numpy as np
 
 from ..terrain_model.plan import SLOT_BUMP, SLOT_CROSSOVER, LayerPlan, ScenePlan
 from .bump import GROUP_NAME as BUMP_GROUP
-from .field_textures import field_image_name
+from .field_textures import SURFACE_IMAGE, field_image_name
 from .bump import build_bump_group
 from .datablocks import (PREFIX, GroupRegistry, feed, get_or_create_material, is_rtc, link,
                          new_node, remove_unused_rtc_groups, rgba, socket, tag)
@@ -77,7 +81,7 @@ from .four_colour import GROUP_NAME as FOUR_COLOUR_GROUP
 from .four_colour import build_four_colour_group
 from .resolve import QUANTITY_INPUTS, build_resolve_group, resolve_group_name, set_resolve_inputs
 from .terrain_inputs import GROUP_NAME as TERRAIN_INPUTS_GROUP
-from .terrain_inputs import build_terrain_inputs_group
+from .terrain_inputs import build_terrain_inputs_group, slope_of_normal
 from .turbulence import build_turbulence_group, set_turbulence_inputs, turbulence_group_name
 
 log = logging.getLogger(__name__)
@@ -177,10 +181,15 @@ class _Builder:
         g = self.groups.get(TERRAIN_INPUTS_GROUP, build_terrain_inputs_group)
         self.inputs = self.group_node(g, f"{PREFIX}Terrain Inputs", (_X_INPUTS, 0.0))
         ti = self.inputs.outputs
+        # the smooth normal the limits read: the B-spline surface's where the plan has it
+        self.normal, self.slope = ti["Normal"], ti["Slope"]
+        if self.plan.surface_grid is not None:
+            self.normal, self.slope = surface_normal(self.plan, ti["Position"], self.node,
+                                                     (_X_INPUTS, -700.0))
         self.aov("rtc_pos", ti["Position"], "COLOR")
-        self.aov("rtc_nrm", ti["Normal"], "COLOR")
+        self.aov("rtc_nrm", self.normal, "COLOR")
         self.aov("rtc_height", ti["Height"], "VALUE")
-        self.aov("rtc_slope", ti["Slope"], "VALUE")
+        self.aov("rtc_slope", self.slope, "VALUE")
 
         closures, effective = [], []
         for lp in self.plan.layers:
@@ -340,10 +349,11 @@ class _Builder:
             g = self.groups.get(resolve_group_name(lp.mask_terms, has_noise), build_resolve_group,
                                 lp.mask_terms, has_noise)
             res = self.group_node(g, layer_node_name(lp.index, "Resolve"), (_X_GROUP, y - 650.0))
-            ti = self.inputs.outputs
-            for q in ("Height", "Slope", "Normal"):
+            given = {"Height": self.inputs.outputs["Height"], "Slope": self.slope,
+                     "Normal": self.normal}
+            for q, sock in given.items():
                 if q in res.inputs:
-                    link(tree, ti[q], res.inputs[q])
+                    link(tree, sock, res.inputs[q])
             for q in self.plan.fields:
                 name = QUANTITY_INPUTS[q]
                 if name in res.inputs:
@@ -379,21 +389,85 @@ def field_lookup(plan: ScenePlan, name: str, position, make_node, location):
         raise ValueError(f"the plan reads the {name} field but its image "
                          f"{field_image_name(name)!r} is missing: build the scene with "
                          "build.build_scene (or field_textures.ensure_field_images first)")
+    return _texel_value(make_node, f"{PREFIX}Field {name}", image, grid, position, location,
+                        "Linear")
+
+
+def _texel_value(make_node, name, image, grid, position, location, interpolation,
+                 offset=(0.0, 0.0)):
+    """``image``'s red channel at the object ``position`` + ``offset`` (metres), with the
+    texel centres on ``grid``: Mapping u′ = ½ + x·sx, v′ = ½ + y·sy (``<name> Texel``) →
+    Image Texture ``<name>`` (``interpolation``, Extend) → Separate Color (``<name> Value``)."""
     x, y = location
     sx, sy = grid.texel_scale
-    texel = make_node("ShaderNodeMapping", f"{PREFIX}Field {name} Texel", (x, y),
-                      vector_type="POINT")
+    texel = make_node("ShaderNodeMapping", f"{name} Texel", (x, y), vector_type="POINT")
     texel.inputs["Scale"].default_value = (sx, sy, 1.0)
-    texel.inputs["Location"].default_value = (0.5, 0.5, 0.0)
+    texel.inputs["Location"].default_value = (0.5 + offset[0] * sx, 0.5 + offset[1] * sy, 0.0)
     tree = texel.id_data
     link(tree, position, texel.inputs["Vector"])
-    tex = make_node("ShaderNodeTexImage", f"{PREFIX}Field {name}", (x + 200, y),
-                    interpolation="Linear", extension="EXTEND")
+    tex = make_node("ShaderNodeTexImage", name, (x + 200, y), interpolation=interpolation,
+                    extension="EXTEND")
     tex.image = image
     link(tree, texel.outputs["Vector"], tex.inputs["Vector"])
-    sep = make_node("ShaderNodeSeparateColor", f"{PREFIX}Field {name} Value", (x + 400, y))
+    sep = make_node("ShaderNodeSeparateColor", f"{name} Value", (x + 400, y))
     link(tree, tex.outputs["Color"], sep.inputs[0])
     return sep.outputs[0]
+
+
+def surface_step(grid) -> float:
+    """The central differences' half step of :func:`surface_normal`, in cells: (7.3e-8·n)^⅓
+    for n control points a side, within 1/64 … 1/4 — where their truncation (≈ 0.4·h² of the
+    gradient on the roughest B-spline) meets float32's rounding of texel coordinates (≈ n·6e-8
+    / h); on 129² samples 1/64 (≤ 0.02° of slope error), 4097²: 0.067."""
+    n = max(int(grid.cols), int(grid.rows))
+    return float(min(0.25, max(1.0 / 64.0, (7.3e-8 * n) ** (1.0 / 3.0))))
+
+
+def surface_normal(plan: ScenePlan, position, make_node, location):
+    """The unit normal (object space) of the terrain's B-spline surface at the shading point,
+    and its slope in degrees: ``RTC Surface <E|W|N|S>`` read ``"RTC Surface"`` (the control
+    points, ``field_textures.ensure_surface_image``) with Image Texture *Cubic* — Cycles'
+    uniform cubic B-spline of the texels, i.e. the surface's height — at x ± h, y ± h
+    (h = :func:`surface_step` cells; Mapping u′ = ½ + x·sx, v′ = ½ + y·sy of
+    ``plan.surface_grid``); n = normalize(−∂z/∂x, −∂z/∂y, 1) from the central differences
+    (``RTC Surface Normal``), slope = degrees(acos(min(|n_z|, 1))) (``RTC Surface …``).
+    Returns (normal socket, slope socket)."""
+    image = bpy.data.images.get(SURFACE_IMAGE)
+    grid = plan.surface_grid
+    if image is None or grid is None:
+        raise ValueError(f"the plan reads the terrain's surface normal but its image "
+                         f"{SURFACE_IMAGE!r} is missing: build the scene with "
+                         "build.build_scene (or field_textures.ensure_surface_image first)")
+    x, y = location
+    step = surface_step(grid)
+    hx, hy = step * grid.cell_x_m, step * grid.cell_y_m
+    taps = {side: _texel_value(make_node, f"{PREFIX}Surface {side}", image, grid, position,
+                               (x, y - 220.0 * k), "Cubic", offset)
+            for k, (side, offset) in enumerate((("E", (hx, 0.0)), ("W", (-hx, 0.0)),
+                                                ("N", (0.0, hy)), ("S", (0.0, -hy))))}
+    tree = position.id_data
+    grads = []
+    for name, (a, b), h in (("dz/dx", ("E", "W"), hx), ("dz/dy", ("N", "S"), hy)):
+        row = y - 200.0 * len(grads)
+        d = make_node("ShaderNodeMath", f"{PREFIX}Surface {name}", (x + 600, row),
+                      operation="SUBTRACT")
+        link(tree, taps[a], d.inputs[0])
+        link(tree, taps[b], d.inputs[1])
+        neg = make_node("ShaderNodeMath", f"{PREFIX}Surface -{name}", (x + 750, row),
+                        operation="MULTIPLY")
+        link(tree, d.outputs[0], neg.inputs[0])
+        neg.inputs[1].default_value = -0.5 / h
+        grads.append(neg.outputs[0])
+    comb = make_node("ShaderNodeCombineXYZ", f"{PREFIX}Surface Gradient", (x + 900, y))
+    link(tree, grads[0], comb.inputs["X"])
+    link(tree, grads[1], comb.inputs["Y"])
+    comb.inputs["Z"].default_value = 1.0
+    nrm = make_node("ShaderNodeVectorMath", f"{PREFIX}Surface Normal", (x + 1050, y),
+                    operation="NORMALIZE")
+    link(tree, comb.outputs[0], nrm.inputs[0])
+    slope = slope_of_normal(make_node, nrm.outputs["Vector"], (x + 1200, y),
+                            prefix=f"{PREFIX}Surface ")
+    return nrm.outputs["Vector"], slope
 
 
 # ---------------------------------------------------------------------------
@@ -568,4 +642,4 @@ def declare_aovs(view_layer, material) -> list[str]:
 
 
 __all__ = ["build_terrain_material", "declare_aovs", "rebuild_report", "layer_node_name",
-           "aov_node_name", "SHADINGS"]
+           "aov_node_name", "surface_normal", "surface_step", "SHADINGS"]

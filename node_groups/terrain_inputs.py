@@ -12,6 +12,10 @@ object is moved, rotated or scaled:
   Math Absolute → Math Minimum 1 → Math Arccosine → Math To Degrees. Degrees,
   0 = horizontal, 90 = vertical (spec §4.3, deviation 1);
 * Normal — that object-space unit normal (for AOVs / previews).
+
+Where a layer reads the smooth normal and the plan has ``surface_grid`` (the full mesh),
+the material uses the B-spline surface's normal and slope instead
+(``material.surface_normal``, the same slope chain: :func:`slope_of_normal`).
 """
 
 from __future__ import annotations
@@ -29,6 +33,28 @@ INTERFACE = (
     out("Slope", FLOAT, description="Slope of the smooth normal, degrees"),
     out("Normal", VECTOR, description="Object-space unit smooth normal"),
 )
+
+
+def slope_of_normal(make_node, normal, location, prefix: str = ""):
+    """degrees(acos(min(|n_z|, 1))) of the unit ``normal`` socket (spec §4.3, deviation 1):
+    Separate XYZ → Absolute → Minimum 1 → Arccosine → To Degrees, made by
+    ``make_node(idname, name, location, **props)`` from ``location`` rightwards, names
+    after ``prefix``; returns the degrees socket."""
+    x, y = location
+    sep = make_node("ShaderNodeSeparateXYZ", f"{prefix}Separate N", (x, y))
+    tree = sep.id_data
+    link(tree, normal, sep.inputs[0])
+    absz = make_node("ShaderNodeMath", f"{prefix}|n_z|", (x + 200, y), operation="ABSOLUTE")
+    link(tree, sep.outputs["Z"], absz.inputs[0])
+    clampz = make_node("ShaderNodeMath", f"{prefix}min(|n_z|, 1)", (x + 350, y),
+                       operation="MINIMUM")
+    link(tree, absz.outputs[0], clampz.inputs[0])
+    clampz.inputs[1].default_value = 1.0
+    acos = make_node("ShaderNodeMath", f"{prefix}acos", (x + 500, y), operation="ARCCOSINE")
+    link(tree, clampz.outputs[0], acos.inputs[0])
+    deg = make_node("ShaderNodeMath", f"{prefix}degrees", (x + 650, y), operation="DEGREES")
+    link(tree, acos.outputs[0], deg.inputs[0])
+    return deg.outputs[0]
 
 
 def build_terrain_inputs_group() -> bpy.types.ShaderNodeTree:
@@ -50,16 +76,7 @@ def build_terrain_inputs_group() -> bpy.types.ShaderNodeTree:
     nrm = new_node(tree, "ShaderNodeVectorMath", "Normalize", (400, -200), operation="NORMALIZE")
     link(tree, xf.outputs[0], nrm.inputs[0])
     link(tree, nrm.outputs["Vector"], gout.inputs["Normal"])
-    sep_n = new_node(tree, "ShaderNodeSeparateXYZ", "Separate N", (600, -200))
-    link(tree, nrm.outputs["Vector"], sep_n.inputs[0])
-    absz = new_node(tree, "ShaderNodeMath", "|n_z|", (800, -200), operation="ABSOLUTE")
-    link(tree, sep_n.outputs["Z"], absz.inputs[0])
-    clampz = new_node(tree, "ShaderNodeMath", "min(|n_z|, 1)", (950, -200), operation="MINIMUM")
-    link(tree, absz.outputs[0], clampz.inputs[0])
-    clampz.inputs[1].default_value = 1.0
-    acos = new_node(tree, "ShaderNodeMath", "acos", (1100, -200), operation="ARCCOSINE")
-    link(tree, clampz.outputs[0], acos.inputs[0])
-    deg = new_node(tree, "ShaderNodeMath", "degrees", (1250, -200), operation="DEGREES")
-    link(tree, acos.outputs[0], deg.inputs[0])
-    link(tree, deg.outputs[0], gout.inputs["Slope"])
+    deg = slope_of_normal(lambda *a, **k: new_node(tree, *a, **k), nrm.outputs["Vector"],
+                          (600, -200))
+    link(tree, deg, gout.inputs["Slope"])
     return tree

@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from ..terrain_model.bspline import surface_heights as bspline_heights
 from ..terrain_model.heightmap import Heightmap
 from ..terrain_model.plan import ScenePlan, TurbulencePlan
 from ..terrain_model.reference import turbulence as reference_turbulence
@@ -121,38 +122,6 @@ def plan_noise_bake(plan: ScenePlan, heightmap: Heightmap, resolution: int) -> N
     if not entries:
         return None
     return NoiseBake(entries, (n + 2) // 3, w, h, -ex / 2, -ey / 2, ex, ey)
-
-
-def _bspline_weights(u: np.ndarray, n_patches: int):
-    """Span index (0..n_patches−1) and the 4 uniform cubic B-spline weights at parameter u."""
-    i = np.clip(np.floor(u).astype(np.int64), 0, n_patches - 1)
-    t = u - i
-    w = np.stack([(1 - t) ** 3, 3 * t ** 3 - 6 * t ** 2 + 4, -3 * t ** 3 + 3 * t ** 2 + 3 * t + 1,
-                  t ** 3], axis=-1) / 6.0
-    return i, w
-
-
-def bspline_heights(heightmap: Heightmap, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-    """z (metres above the lowest sample) of the export's B-spline surface at the grid
-    ``xs`` (west → east) × ``ys`` (north → south): (len(ys), len(xs)) float64."""
-    h = np.asarray(heightmap.heights, dtype=np.float64)
-    h = h - h.min()
-    rows, cols = h.shape
-    dx, dy = heightmap.cell_xy_m
-    # control grid with the phantom ring, rows north → south like the heightmap
-    c = np.empty((rows + 2, cols + 2))
-    c[1:-1, 1:-1] = h
-    c[0, 1:-1] = 2 * h[0] - h[1]
-    c[-1, 1:-1] = 2 * h[-1] - h[-2]
-    c[:, 0] = 2 * c[:, 1] - c[:, 2]
-    c[:, -1] = 2 * c[:, -2] - c[:, -3]
-    # parameter: sample j sits at the start of span j (phantom ring first), x linear in u
-    u = np.clip(np.asarray(xs, dtype=np.float64) / dx + (cols - 1) / 2.0, 0.0, cols - 1.0)
-    v = np.clip((rows - 1) / 2.0 - np.asarray(ys, dtype=np.float64) / dy, 0.0, rows - 1.0)
-    iu, wu = _bspline_weights(u, cols - 1)
-    iv, wv = _bspline_weights(v, rows - 1)
-    tmp = sum(wu[None, :, k] * c[:, iu + k] for k in range(4))          # (rows+2, len(xs))
-    return sum(wv[:, k, None] * tmp[iv + k, :] for k in range(4))       # (len(ys), len(xs))
 
 
 def bake_textures(bake: NoiseBake, heightmap: Heightmap, *, rows_per_chunk: int = 128):

@@ -300,6 +300,11 @@ class ScenePlan:
     """The near/far octave split, set by ``terrain.plan_for`` for ``image.octaves =
     "near_far"`` where it is predicted to pay (Cycles; the RSL export and the numpy
     reference evaluate :attr:`layers` everywhere)."""
+    surface_grid: object = None
+    """Where the control points of the terrain's B-spline surface sit (``bspline.control_grid``),
+    set by ``terrain.plan_for`` when a layer reads the smooth normal (:attr:`reads_normal`):
+    Cycles then takes slope and aspect from that surface's normal (its control points as a
+    texture, *Cubic*), not from the tessellated mesh's. Aqsis renders the surface itself."""
 
     @property
     def fields(self) -> tuple:
@@ -310,6 +315,11 @@ class ScenePlan:
     @property
     def uses_aspect(self) -> bool:
         return any(t.quantity == "aspect" for lp in self.layers for t in lp.mask_terms)
+
+    @property
+    def reads_normal(self) -> bool:
+        """Some layer has a slope or aspect limit (they read the smooth normal)."""
+        return any(t.quantity in ("slope", "aspect") for lp in self.layers for t in lp.mask_terms)
 
 
 def _hardened(lower: float, upper: float, noise_bound: float):

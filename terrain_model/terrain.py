@@ -186,6 +186,10 @@ def plan_for(scene: Scene, heightmap: Heightmap, **quality) -> ScenePlan:
 
         plan = dataclasses.replace(plan, field_grid=field_grid(heightmap), warnings=plan.warnings
                                    + tuple(field_notes(heightmap, plan.fields)))
+    if plan.reads_normal:
+        from .bspline import control_grid
+
+        plan = dataclasses.replace(plan, surface_grid=control_grid(heightmap))
     if not scene.effects.water.enabled:
         names = [lp.name for lp in plan.layers
                  if lp.mask_terms and _layer_unit(scene, lp.index) == "above_water"]

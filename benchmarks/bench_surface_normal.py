@@ -1,0 +1,149 @@
+"""The layers' smooth normal from the B-spline surface instead of the mesh: what it fixes, what it costs.
+
+    .venv/bin/python benchmarks/bench_surface_normal.py                   # every preset, ~20 min
+    .venv/bin/python benchmarks/bench_surface_normal.py --presets default antarctica
+
+Where a layer has a slope or aspect limit, the Cycles material reads the normal of the
+terrain's B-spline surface (``plan.surface_grid``: its control points as an image,
+*Cubic*, differentiated; ``material.surface_normal``) instead of the subdivided mesh's
+interpolated vertex normal. Per preset at 320×200, the scene's camera:
+
+1. **Masks.** Every layer's effective mask (Shader AOV ``rtc_eff_<i>``, 64 spp, seed 0) with
+   the mesh normal and with the surface normal at the scene's ``subdivision_render``,
+   against a reference with the mesh normal at two subdivision levels more (16× the
+   triangles, where the interpolated normal approaches the surface's): IoU of mask > 0.5
+   over terrain pixels, the worst layer in view.
+2. **Time.** ``_render.Session`` (CPU seconds of the render alone, persistent data, an untimed
+   warm-up after each material switch): the shipped material and the same plan with the
+   mesh normal, 16 spp, no AOVs, rendered in turn ``--repeats`` times, the fastest kept.
+
+Writes ``docs/benchmarks/surface_normal.md`` and ``.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import sys
+import tempfile
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import _render as R  # noqa: E402
+from _common import ROOT, machine  # noqa: E402
+
+from bench_aqsis import cycles_render  # noqa: E402
+
+from rtc_terrain.node_groups.material import build_terrain_material  # noqa: E402
+from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
+
+DOCS = ROOT / "docs" / "benchmarks"
+RES = (320, 200)
+MASK_SPP = 64
+TIME_SPP = 16
+REFERENCE_LEVELS = 2
+
+
+def mesh_normal_builder(plan, **kw):
+    """The shipped material with the mesh's interpolated normal (no ``surface_grid``)."""
+    return build_terrain_material(dataclasses.replace(plan, surface_grid=None), **kw)
+
+
+def _spec(name, level=None):
+    spec = load_scene(R.preset_path(name))
+    image = dataclasses.replace(spec.image, width=RES[0], height=RES[1], samples=MASK_SPP,
+                                denoise=False)
+    terrain = spec.terrain if level is None else dataclasses.replace(spec.terrain,
+                                                                     subdivision_render=level)
+    return dataclasses.replace(spec, image=image, terrain=terrain)
+
+
+def masks(spec, work: pathlib.Path, mesh_normal: bool):
+    """{layer index: effective mask (H, W)} from Cycles' AOVs (seed 0), and the plan."""
+    material = mesh_normal_builder if mesh_normal else build_terrain_material
+    _, out, _, _, plan = cycles_render(spec, spec.image.samples, work, material=material)
+    return out, plan
+
+
+def iou(a, b, where):
+    A, B = (a > 0.5) & where, (b > 0.5) & where
+    union = int((A | B).sum())
+    return (int((A & B).sum()) / union) if union else None
+
+
+def study(name, work, repeats):
+    level = load_scene(R.preset_path(name)).terrain.subdivision_render
+    ref, plan = masks(_spec(name, level + REFERENCE_LEVELS), work, mesh_normal=True)
+    if plan.surface_grid is None:
+        return {"preset": name, "reads_normal": False}
+    mesh, _ = masks(_spec(name), work, mesh_normal=True)
+    surf, _ = masks(_spec(name), work, mesh_normal=False)
+    terrain = ref[0] > 0.5
+    layers = {}
+    for lp in plan.layers[1:]:
+        if lp.index in ref and any(t.quantity in ("slope", "aspect") for t in lp.mask_terms):
+            m, s = iou(mesh[lp.index], ref[lp.index], terrain), iou(surf[lp.index], ref[lp.index],
+                                                                    terrain)
+            if m is not None:
+                layers[lp.name] = {"mesh_normal": m, "surface_normal": s}
+    spec = dataclasses.replace(_spec(name), image=dataclasses.replace(_spec(name).image,
+                                                                      samples=TIME_SPP))
+    session = R.Session(name, RES, spec=spec, samples=TIME_SPP)
+    session.add_material("mesh", builder=mesh_normal_builder)
+    times = {"surface": [], "mesh": []}
+    for _ in range(repeats):
+        for key, mat in (("surface", "shipped"), ("mesh", "mesh")):
+            session.use(mat)
+            times[key].append(session.render(key)[1])
+    row = {"preset": name, "reads_normal": True, "subdivision_render": level,
+           "reference_subdivision": level + REFERENCE_LEVELS, "layers": layers,
+           "surface_s": min(times["surface"]), "mesh_s": min(times["mesh"]), "times": times}
+    row["time_ratio"] = row["surface_s"] / row["mesh_s"]
+    worst = (min(v["mesh_normal"] for v in layers.values()) if layers else None,
+             min(v["surface_normal"] for v in layers.values()) if layers else None)
+    print(f"{name}: worst IoU against subdivision {level + REFERENCE_LEVELS}: mesh normal "
+          f"{worst[0]}, surface normal {worst[1]}; time ×{row['time_ratio']:.3f}", flush=True)
+    return row
+
+
+def write_report(rows, repeats):
+    lines = ["# The layers' smooth normal: the B-spline surface's against the mesh's", "",
+             f"Machine: {machine()}. Written by `benchmarks/bench_surface_normal.py` "
+             f"({RES[0]}x{RES[1]} px, the scene's camera; rerun it to reproduce).", "",
+             "Masks: each slope/aspect layer's effective mask (Cycles AOV, "
+             f"{MASK_SPP} spp, seed 0) at the scene's subdivision, with the mesh's interpolated "
+             "normal (before) and the B-spline surface's (now), against the mesh normal at "
+             f"{REFERENCE_LEVELS} subdivision levels more: IoU of mask > 0.5 over terrain "
+             f"pixels. Time: CPU seconds of a {TIME_SPP}-spp render without AOVs, the fastest of "
+             f"{repeats} interleaved, surface normal / mesh normal.", "",
+             "| preset | subdivision (reference) | layers' IoU, mesh normal → surface normal | "
+             "time ratio |", "|---|---|---|---|"]
+    for r in rows:
+        if not r["reads_normal"]:
+            lines.append(f"| {r['preset']} | – | no slope or aspect limit | – |")
+            continue
+        parts = ", ".join(f"{k} {v['mesh_normal']:.3f} → {v['surface_normal']:.3f}"
+                          for k, v in r["layers"].items()) or "none in view"
+        lines.append(f"| {r['preset']} | {r['subdivision_render']} "
+                     f"({r['reference_subdivision']}) | {parts} | {r['time_ratio']:.3f} |")
+    DOCS.mkdir(parents=True, exist_ok=True)
+    (DOCS / "surface_normal.md").write_text("\n".join(lines) + "\n")
+    (DOCS / "surface_normal.json").write_text(json.dumps(
+        {"machine": machine(), "resolution": RES, "rows": rows}, indent=1))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--presets", nargs="*", default=list(R.PRESETS))
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="rtc-bench-normal-") as tmp:
+        rows = [study(name, pathlib.Path(tmp), args.repeats) for name in args.presets]
+    write_report(rows, args.repeats)
+    print(f"wrote {DOCS / 'surface_normal.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
