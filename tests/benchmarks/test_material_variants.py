@@ -27,7 +27,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks
 import material_variants as V  # noqa: E402
 from rtc_terrain.node_groups.build import build_scene, load_scene_terrain  # noqa: E402
 from rtc_terrain.node_groups.material import build_terrain_material  # noqa: E402
-from rtc_terrain.node_groups.field_textures import ensure_field_images  # noqa: E402
+from rtc_terrain.node_groups.field_textures import (ensure_field_images,  # noqa: E402
+                                                  ensure_surface_image)
 from rtc_terrain.terrain_model import scene_io  # noqa: E402
 from rtc_terrain.terrain_model.terrain import plan_for  # noqa: E402
 
@@ -86,6 +87,7 @@ def test_variants_build(preset):
     hm, _ = load_scene_terrain(spec)
     plan = plan_for(spec, hm)
     ensure_field_images(plan, hm)
+    ensure_surface_image(plan, hm)
     n_layers = len(plan.layers)
     counts = {}
     for shading in ("lit", "unlit"):
@@ -119,6 +121,7 @@ def test_rebuild_in_place_keeps_one_material():
     hm, _ = load_scene_terrain(spec)
     plan = plan_for(spec, hm)
     ensure_field_images(plan, hm)
+    ensure_surface_image(plan, hm)
     a = V.build_mirror_material(plan, name="RTC Variant")
     n = V.node_count(a)
     b = V.build_mirror_material(plan, name="RTC Variant")
