@@ -33,7 +33,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import _render as R  # noqa: E402
 from _common import ROOT, machine  # noqa: E402
 
-from bench_aqsis import cycles_render  # noqa: E402
+from bench_aqsis import cycles_render, iou  # noqa: E402
 
 from rtc_terrain.node_groups.material import build_terrain_material  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
@@ -50,13 +50,13 @@ def mesh_normal_builder(plan, **kw):
     return build_terrain_material(dataclasses.replace(plan, surface_grid=None), **kw)
 
 
-def _spec(name, level=None):
-    spec = load_scene(R.preset_path(name))
-    image = dataclasses.replace(spec.image, width=RES[0], height=RES[1], samples=MASK_SPP,
+def _spec(base, level=None, samples=MASK_SPP):
+    """``base`` at RES, ``samples`` spp, no denoising, at subdivision ``level`` (None: its own)."""
+    image = dataclasses.replace(base.image, width=RES[0], height=RES[1], samples=samples,
                                 denoise=False)
-    terrain = spec.terrain if level is None else dataclasses.replace(spec.terrain,
+    terrain = base.terrain if level is None else dataclasses.replace(base.terrain,
                                                                      subdivision_render=level)
-    return dataclasses.replace(spec, image=image, terrain=terrain)
+    return dataclasses.replace(base, image=image, terrain=terrain)
 
 
 def masks(spec, work: pathlib.Path, mesh_normal: bool):
@@ -66,30 +66,23 @@ def masks(spec, work: pathlib.Path, mesh_normal: bool):
     return out, plan
 
 
-def iou(a, b, where):
-    A, B = (a > 0.5) & where, (b > 0.5) & where
-    union = int((A | B).sum())
-    return (int((A & B).sum()) / union) if union else None
-
-
 def study(name, work, repeats):
-    level = load_scene(R.preset_path(name)).terrain.subdivision_render
-    ref, plan = masks(_spec(name, level + REFERENCE_LEVELS), work, mesh_normal=True)
-    if plan.surface_grid is None:
+    base = load_scene(R.preset_path(name))
+    level = base.terrain.subdivision_render
+    mesh, plan = masks(_spec(base), work, mesh_normal=True)
+    if plan.surface_grid is None:                   # no layer reads the normal: nothing to see
         return {"preset": name, "reads_normal": False}
-    mesh, _ = masks(_spec(name), work, mesh_normal=True)
-    surf, _ = masks(_spec(name), work, mesh_normal=False)
+    ref, _ = masks(_spec(base, level + REFERENCE_LEVELS), work, mesh_normal=True)
+    surf, _ = masks(_spec(base), work, mesh_normal=False)
     terrain = ref[0] > 0.5
     layers = {}
     for lp in plan.layers[1:]:
         if lp.index in ref and any(t.quantity in ("slope", "aspect") for t in lp.mask_terms):
-            m, s = iou(mesh[lp.index], ref[lp.index], terrain), iou(surf[lp.index], ref[lp.index],
-                                                                    terrain)
+            m = iou(mesh[lp.index], ref[lp.index], terrain)[0]
             if m is not None:
-                layers[lp.name] = {"mesh_normal": m, "surface_normal": s}
-    spec = dataclasses.replace(_spec(name), image=dataclasses.replace(_spec(name).image,
-                                                                      samples=TIME_SPP))
-    session = R.Session(name, RES, spec=spec, samples=TIME_SPP)
+                layers[lp.name] = {"mesh_normal": m,
+                                   "surface_normal": iou(surf[lp.index], ref[lp.index], terrain)[0]}
+    session = R.Session(name, RES, spec=_spec(base, samples=TIME_SPP), samples=TIME_SPP)
     session.add_material("mesh", builder=mesh_normal_builder)
     times = {"surface": [], "mesh": []}
     for _ in range(repeats):

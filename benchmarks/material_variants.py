@@ -57,7 +57,7 @@ from rtc_terrain.node_groups.bump import build_bump_group
 from rtc_terrain.node_groups.datablocks import (PREFIX, feed, get_or_create_material, link, new_node,
                          remove_unused_rtc_groups, rgba, socket, tag)
 from rtc_terrain.node_groups.four_colour import build_four_colour_group
-from rtc_terrain.node_groups.material import field_lookup, surface_normal
+from rtc_terrain.node_groups.material import field_lookup, smooth_normal
 from rtc_terrain.node_groups.resolve import QUANTITY_INPUTS, build_resolve_group, set_resolve_inputs
 from rtc_terrain.node_groups.terrain_inputs import build_terrain_inputs_group
 from rtc_terrain.node_groups.turbulence import build_turbulence_group, set_turbulence_inputs
@@ -107,11 +107,7 @@ class _Base:
         self.inputs = self.group_node(build_terrain_inputs_group(), f"{PREFIX}Terrain Inputs",
                                       (-1800.0, 0.0))
         self.ti = self.inputs.outputs
-        # the smooth normal the limits read, as the shipped one: the B-spline surface's
-        self.normal, self.slope = self.ti["Normal"], self.ti["Slope"]
-        if self.plan.surface_grid is not None:
-            self.normal, self.slope = surface_normal(self.plan, self.ti["Position"], self.node,
-                                                     (-1800.0, -700.0))
+        self.normal, self.slope = smooth_normal(self.plan, self.ti, self.node, (-1800.0, -700.0))
 
     def turbulence(self, index, role, tp: TurbulencePlan, y):
         n = self.group_node(build_turbulence_group(tp.octaves), _name(index, role), (-1300.0, y))

@@ -181,11 +181,7 @@ class _Builder:
         g = self.groups.get(TERRAIN_INPUTS_GROUP, build_terrain_inputs_group)
         self.inputs = self.group_node(g, f"{PREFIX}Terrain Inputs", (_X_INPUTS, 0.0))
         ti = self.inputs.outputs
-        # the smooth normal the limits read: the B-spline surface's where the plan has it
-        self.normal, self.slope = ti["Normal"], ti["Slope"]
-        if self.plan.surface_grid is not None:
-            self.normal, self.slope = surface_normal(self.plan, ti["Position"], self.node,
-                                                     (_X_INPUTS, -700.0))
+        self.normal, self.slope = smooth_normal(self.plan, ti, self.node, (_X_INPUTS, -700.0))
         self.aov("rtc_pos", ti["Position"], "COLOR")
         self.aov("rtc_nrm", self.normal, "COLOR")
         self.aov("rtc_height", ti["Height"], "VALUE")
@@ -412,6 +408,15 @@ def _texel_value(make_node, name, image, grid, position, location, interpolation
     sep = make_node("ShaderNodeSeparateColor", f"{name} Value", (x + 400, y))
     link(tree, tex.outputs["Color"], sep.inputs[0])
     return sep.outputs[0]
+
+
+def smooth_normal(plan: ScenePlan, inputs, make_node, location):
+    """(normal, slope) sockets the layers' limits read: the B-spline surface's
+    (:func:`surface_normal`, nodes at ``location``) where ``plan.surface_grid`` is set, else the
+    Terrain Inputs group's mesh normal (``inputs``: that group node's outputs)."""
+    if plan.surface_grid is None:
+        return inputs["Normal"], inputs["Slope"]
+    return surface_normal(plan, inputs["Position"], make_node, location)
 
 
 def surface_step(grid) -> float:
@@ -642,4 +647,4 @@ def declare_aovs(view_layer, material) -> list[str]:
 
 
 __all__ = ["build_terrain_material", "declare_aovs", "rebuild_report", "layer_node_name",
-           "aov_node_name", "surface_normal", "surface_step", "SHADINGS"]
+           "aov_node_name", "smooth_normal", "surface_normal", "surface_step", "SHADINGS"]
