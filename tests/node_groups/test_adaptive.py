@@ -207,9 +207,13 @@ def test_auto_picks_adaptive_when_the_full_mesh_would_not_fit(tmp_path, monkeypa
     experimental = bpy.app.version < (5, 0, 0)
     full = memory.estimate(513, 513, 3, W, H, "full")
     ad = memory.estimate(513, 513, 3, W, H, "adaptive", experimental=experimental)
+    base = memory.BASE_PART
+    assert ad.peak_bytes - ad.parts[base] < (full.peak_bytes - full.parts[base]) / 10
+    # what each adds to this process depends on what it holds already (Blender 4.2's
+    # experimental adaptive base is about 1.4 GB); the build below needs only the order
     rss = memory.budget().rss_bytes
     grow_full, grow_ad = full.growth_bytes(rss), ad.growth_bytes(rss)
-    assert 0 < grow_ad < grow_full / 10
+    assert 0 < grow_ad < grow_full / 2
     # MemAvailable such that the adaptive build fits and the full one does not
     avail = (grow_full + grow_ad) / 2 / memory.HEADROOM
     monkeypatch.setenv("RTC_MEMORY_AVAILABLE_MB", str(avail / 2**20))
