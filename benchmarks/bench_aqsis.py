@@ -44,7 +44,7 @@ from rtc_terrain.node_groups.build import build_scene  # noqa: E402
 from rtc_terrain.node_groups.material import build_terrain_material, declare_aovs  # noqa: E402
 from rtc_terrain.rsl_export import aqsis  # noqa: E402
 from rtc_terrain.rsl_export.export import aov_names  # noqa: E402
-from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, RIB_FILE  # noqa: E402
+from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, MATCHING_CYCLES, RIB_FILE  # noqa: E402
 from rtc_terrain.rtc_addon.renderman import export_renderman  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
 
@@ -54,6 +54,8 @@ FRONT_PRESETS = ("default", "antarctica")
 SHADING_RATES = (4.0, 1.0, 0.25)
 PIXEL_SAMPLES = (1, 2, 4)
 REFERENCE = (0.25, 8)
+#: The export's setting for Cycles' masks: (ShadingRate, ShadingInterpolation).
+MATCHED = MATCHING_CYCLES
 
 
 def _read(path) -> np.ndarray:
@@ -117,21 +119,23 @@ def cycles_render(scene, samples: int, work: pathlib.Path, material=build_terrai
     return image, masks, seconds, t1 - t0, result.plan
 
 
-def aqsis_render(scene, work: pathlib.Path, shading_rate: float = 1.0):
+def aqsis_render(scene, work: pathlib.Path, shading_rate: float = 1.0,
+                 shading_interpolation: str = "smooth"):
     """What ``export_renderman(..., render=True)`` renders (Cycles' sky baked for a physical
-    sky, baked noise), exported once with AOVs: sRGB image, {layer index: mask}, seconds."""
+    sky, baked noise), exported once with AOVs: sRGB image, {layer index: mask}, render
+    seconds, export seconds and the export folder."""
     from rtc_terrain.node_groups.world_bake import bake_world_latlong
     from rtc_terrain.rsl_export.export import export_scene
     from rtc_terrain.terrain_model.effects import plan_effects
     from rtc_terrain.terrain_model.terrain import load_terrain, plan_for
 
-    out = work / f"rsl-sr{shading_rate:g}"
+    out = work / f"rsl-sr{shading_rate:g}-{shading_interpolation}"
     t0 = time.perf_counter()
     hm = load_terrain(scene)
     fx = plan_effects(scene, hm)
     sky = bake_world_latlong(scene, fx) if fx.sky is not None else None
     files = export_scene(scene, out, heightmap=hm, sky_image=sky, aovs=True,
-                         shading_rate=shading_rate)
+                         shading_rate=shading_rate, shading_interpolation=shading_interpolation)
     export_s = time.perf_counter() - t0
     tools = aqsis.find_aqsis()
     aqsis.compile_shaders(tools, out, [f.name for f in files])
@@ -171,6 +175,7 @@ def agreement(presets, res, work_root):
         c128, cmask128, c128_s, _, _ = cycles_render(s16, 128, work)
         a, amask, a_s, export_s, _ = aqsis_render(s16, work)
         a4, amask4, a4_s, _, _ = aqsis_render(s16, work, shading_rate=0.25)
+        am, amaskm, am_s, _, _ = aqsis_render(s16, work, *MATCHED)
         terrain = amask[0] > 0.5 if 0 in amask else np.ones(a.shape[:2], bool)
         d16 = np.abs(a - c16).mean(axis=2)
         d128 = np.abs(a - c128).mean(axis=2)
@@ -181,9 +186,10 @@ def agreement(presets, res, work_root):
                 value16, _ = iou(amask[lp.index], cmask[lp.index], terrain)
                 cyc, _ = iou(cmask[lp.index], cmask128[lp.index], terrain)
                 v4, _ = iou(amask4[lp.index], cmask128[lp.index], terrain)
+                vm, _ = iou(amaskm[lp.index], cmask128[lp.index], terrain)
                 ious[lp.name] = {"iou": value, "pixels": union, "iou_16spp": value16,
                                  "soft_iou": soft_iou(amask[lp.index], cmask128[lp.index], terrain),
-                                 "cycles_16_vs_128_iou": cyc, "iou_sr025": v4}
+                                 "cycles_16_vs_128_iou": cyc, "iou_sr025": v4, "iou_matched": vm}
         side = np.concatenate([c16, a, np.clip(d16[..., None].repeat(3, 2) * 4, 0, 1)], axis=1)
         _write_png(DOCS / "renders" / "aqsis" / f"{name}.png", side)
         row = {"preset": name, "size": f"{w}x{h}", "mean_abs_all_16spp": float(d16.mean()),
@@ -191,7 +197,9 @@ def agreement(presets, res, work_root):
                "mean_abs_terrain_128spp": float(d128[terrain].mean()) if terrain.any() else None,
                "cycles_16spp_vs_128spp": float(np.abs(c16 - c128).mean()),
                "mean_abs_all_128spp_sr025": float(np.abs(a4 - c128).mean(axis=2).mean()),
-               "iou": ious, "aqsis_s": a_s, "aqsis_sr025_s": a4_s, "export_s": export_s,
+               "mean_abs_all_128spp_matched": float(np.abs(am - c128).mean(axis=2).mean()),
+               "iou": ious, "aqsis_s": a_s, "aqsis_sr025_s": a4_s, "aqsis_matched_s": am_s,
+               "export_s": export_s,
                "cycles_16spp_s": c16_s,
                "cycles_128spp_s": c128_s}
         rows.append(row)
@@ -253,12 +261,13 @@ def write_report(agree, fr, res):
              "IoU of mask > 0.5, and soft IoU = Σ min / Σ max of the coverage (a boundary pixel "
              "counts by how much of it is covered instead of flipping at 0.5). For scale: the "
              "IoU of Cycles' own 16-spp masks against its 128-spp masks. ShadingRate 0.25: "
-             "the same export with `--shading-rate 0.25` (the default is 1).", "",
+             "the same export with `--shading-rate 0.25` (the default is 1). Matched: "
+             f"`--shading-rate {MATCHED[0]:g} --shading-interpolation {MATCHED[1]}`.", "",
              "| preset | mean abs, all px (16 spp) | all px (128 spp) | terrain px (128 spp) | "
              "Cycles 16 vs 128 spp | min layer IoU | min soft IoU | Cycles 16 vs 128 min IoU | "
              "Aqsis s | ShadingRate 0.25: all px (128 spp), min layer IoU, Aqsis s | "
-             "Cycles 16 spp s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "matched: all px (128 spp), min layer IoU, Aqsis s | Cycles 16 spp s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in agree:
         def worst(key):
             vals = [v[key] for v in r["iou"].values()      # layers in view only
@@ -271,11 +280,15 @@ def write_report(agree, fr, res):
                      f"{worst('soft_iou')} | {worst('cycles_16_vs_128_iou')} | "
                      f"{r['aqsis_s']:.1f} | {r['mean_abs_all_128spp_sr025']:.4f}, "
                      f"{worst('iou_sr025')}, {r['aqsis_sr025_s']:.1f} | "
-                     f"{r['cycles_16spp_s']:.1f} |")
+                     + (f"{r['mean_abs_all_128spp_matched']:.4f}, {worst('iou_matched')}, "
+                        f"{r['aqsis_matched_s']:.1f} | " if "aqsis_matched_s" in r else "– | ")
+                     + f"{r['cycles_16spp_s']:.1f} |")
     lines += ["", "Per-layer IoU:", ""]
     for r in agree:
         parts = [f"{k} {v['iou']:.3f} / soft {v['soft_iou']:.3f} / ShadingRate 0.25 "
-                 f"{v['iou_sr025']:.3f} ({v['pixels']} px)"
+                 f"{v['iou_sr025']:.3f}"
+                 + (f" / matched {v['iou_matched']:.3f}" if "iou_matched" in v else "")
+                 + f" ({v['pixels']} px)"
                  for k, v in r["iou"].items() if v["iou"] is not None]
         lines.append(f"- {r['preset']}: " + (", ".join(parts) or "no limited layer in view"))
     lines += ["", "## ShadingRate x PixelSamples", "",
@@ -292,6 +305,15 @@ def write_report(agree, fr, res):
     (DOCS / "benchmarks" / "aqsis.md").write_text("\n".join(lines) + "\n")
     (DOCS / "benchmarks" / "aqsis.json").write_text(json.dumps(
         {"machine": machine(), "agreement": agree, "front": fr}, indent=1))
+
+
+def _merge(before: list, now: list, key: str) -> list:
+    """The rows of ``before`` with those whose ``key`` was rerun replaced by ``now``'s, in
+    ``before``'s order (new keys at the end)."""
+    order = list(dict.fromkeys([r[key] for r in before] + [r[key] for r in now]))
+    rows = {k: [r for r in now if r[key] == k] or [r for r in before if r[key] == k]
+            for k in order}
+    return [r for k in order for r in rows[k]]
 
 
 def main(argv=None):
@@ -311,8 +333,8 @@ def main(argv=None):
         old = DOCS / "benchmarks" / "aqsis.json"
         if old.is_file():                  # keep the part of the study not rerun this time
             before = json.loads(old.read_text())
-            agree = agree if args.presets else before.get("agreement", [])
-            fr = fr if args.front_presets else before.get("front", [])
+            agree = _merge(before.get("agreement", []), agree, "preset")
+            fr = _merge(before.get("front", []), fr, "preset")
     finally:
         shutil.rmtree(work, ignore_errors=True)
     write_report(agree, fr, res)

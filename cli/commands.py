@@ -178,6 +178,7 @@ RENDER = Command("render", run_render, _render_arguments,
 
 def _export_rsl_arguments(p) -> None:
     from ..rsl_export.noise_bake import NOISE_MODES
+    from ..rsl_export.rib_writer import SHADING_INTERPOLATIONS
 
     p.add_argument("scene", metavar="SCENE.toml", help="scene file")
     p.add_argument("--out", required=True, metavar="DIR",
@@ -193,7 +194,12 @@ def _export_rsl_arguments(p) -> None:
     p.add_argument("--shading-rate", type=positive_float, default=1.0, metavar="R",
                    help="the picture's RenderMan ShadingRate (pixels a micropolygon covers; "
                         "default 1): 0.25 agrees closer with Cycles at about 1.6x the render "
-                        "time")
+                        "time; with 0.03 and --shading-interpolation constant the layers' "
+                        "masks match Cycles' (docs/aqsis.md)")
+    p.add_argument("--shading-interpolation", choices=SHADING_INTERPOLATIONS, default="smooth",
+                   help="the picture's RenderMan ShadingInterpolation: smooth (default) "
+                        "between the shaded micropolygon vertices, or constant: one value a "
+                        "micropolygon, point samples of the shader as Cycles takes them")
     p.add_argument("--render", action="store_true",
                    help="then compile every shader with aqsl and render terrain.tiff with "
                         "aqsis (Aqsis 1.8: PATH, or RTC_AQSIS=prefix)")
@@ -207,7 +213,8 @@ def run_export_rsl(args) -> int:
 
     result = export_renderman(load_scene(args.scene), args.out, overwrite=args.overwrite,
                               decimate=args.decimate, render=args.render, noise=args.noise,
-                              shading_rate=args.shading_rate, progress=say)
+                              shading_rate=args.shading_rate,
+                              shading_interpolation=args.shading_interpolation, progress=say)
     if result.image is None:
         say(f"compile and render: {compile_hint(result.files)}")
     return 0

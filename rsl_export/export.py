@@ -36,7 +36,8 @@ from .field_refine import refine_factor, refine_values, refined_grid
 from .effects import bake_cloud_texture, cloud_texture_files, cloud_textures, render_cloud_shaders
 from .modules import (AOV_LINEAR, MODULE_FILES, aov_mask_names, comment_text,
                       field_texture_files, layer_symbols, shader_parameters)
-from .rib_writer import DEFAULT_SHADING_RATE, RIB_FILE, write_rib
+from .rib_writer import (DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE, RIB_FILE,
+                         SHADING_INTERPOLATIONS, write_rib)
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
 from .noise_bake import NOISE_MODES, bake_resolution, bake_textures, plan_noise_bake, texture_files
 from .world import SKY_FILE, SKY_TEXTURE, SKY_TIFF, sky_imager_sl, write_sky_tiff, write_texture_tiff
@@ -119,7 +120,8 @@ def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:
 
 def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx,
                sky_image=None, aovs=False, bake=None, displaced=None,
-               shading_rate=DEFAULT_SHADING_RATE) -> None:
+               shading_rate=DEFAULT_SHADING_RATE,
+               shading_interpolation=DEFAULT_SHADING_INTERPOLATION) -> None:
     symbols = layer_symbols(plan)
     if displaced is not None:
         write_heights_tiff(folder / HEIGHTS_TIFF, heightmap)
@@ -155,7 +157,8 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
                   aovs=aov_names(plan) if aovs else (),
                   textures=[texture_files(n) for n in range(bake.textures if bake else 0)]
                   + [field_texture_files(q) for q in plan.fields],
-                  displaced=displaced, shading_rate=shading_rate)
+                  displaced=displaced, shading_rate=shading_rate,
+                  shading_interpolation=shading_interpolation)
 
 
 def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
@@ -170,7 +173,9 @@ def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
 def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
                  decimate: int | None = None, sky_image=None,
                  aovs: bool = False, noise: str = "baked",
-                 shading_rate: float = DEFAULT_SHADING_RATE) -> list[pathlib.Path]:
+                 shading_rate: float = DEFAULT_SHADING_RATE,
+                 shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION
+                 ) -> list[pathlib.Path]:
     """Write the scene's RSL modules and ``terrain.rib`` into ``out_dir``.
 
     Parameters
@@ -208,6 +213,11 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         The picture's RenderMan ``ShadingRate`` (pixels a micropolygon covers, > 0): 1 (the
         default) is RenderMan's usual; 0.25 agrees closer with Cycles (docs/aqsis.md) at about
         1.6× Aqsis's time.
+    shading_interpolation : "smooth" or "constant"
+        The picture's ``ShadingInterpolation``: "smooth" (default) interpolates between the
+        shaded micropolygon vertices, "constant" takes one value a micropolygon (point samples
+        of the shader, as Cycles); with ShadingRate 0.03 the layers' masks agree with Cycles'
+        at IoU ≥ 0.98 (docs/aqsis.md "Matching Cycles' masks").
 
     Returns
     -------
@@ -222,6 +232,11 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         raise ExportError(out_dir, f"shading rate {shading_rate!r} is not a number > 0",
                           "use --shading-rate 1 (RenderMan's usual) or 0.25 (closer to Cycles)",
                           panel_fix="set Shading Rate to 1, or 0.25 to agree closer with Cycles")
+    if shading_interpolation not in SHADING_INTERPOLATIONS:
+        raise ExportError(out_dir, f"shading interpolation {shading_interpolation!r} is not one "
+                          f"of {', '.join(SHADING_INTERPOLATIONS)}",
+                          "use --shading-interpolation smooth or --shading-interpolation constant",
+                          panel_fix="choose Smooth or Constant shading interpolation")
     factor = _check_decimate(decimate, out_dir)
     _check_folder(out_dir, overwrite)
     hm = _as_heightmap(heightmap, scene)
@@ -249,7 +264,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     with atomic_folder(out_dir, overwrite, error=ExportError) as tmp:
         try:
             _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs, bake, displaced,
-                       shading_rate)
+                       shading_rate, shading_interpolation)
         except ValueError as exc:
             raise ExportError(out_dir, str(exc)) from None
         written = sorted(p.name for p in tmp.iterdir())

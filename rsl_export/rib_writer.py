@@ -556,6 +556,14 @@ def casts_shadows(scene: Scene) -> bool:
 
 #: The picture's ShadingRate unless the export is told otherwise (RenderMan's usual 1).
 DEFAULT_SHADING_RATE = 1.0
+#: RenderMan's ShadingInterpolation: "smooth" (Gouraud between the shaded micropolygon
+#: vertices, the default) or "constant" (one value a micropolygon: point samples of the shader,
+#: as Cycles takes them; measured closer to Cycles' layer masks at ShadingRate <= 0.1).
+SHADING_INTERPOLATIONS = ("smooth", "constant")
+DEFAULT_SHADING_INTERPOLATION = "smooth"
+#: (ShadingRate, ShadingInterpolation) at which the layers' masks agree with Cycles' along
+#: their edges too, at about 10x Aqsis's time (docs/aqsis.md "Matching Cycles' masks").
+MATCHING_CYCLES = (0.03, "constant")
 
 
 def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameters, *,
@@ -563,7 +571,8 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
               display_file: str = IMAGE_FILE, shader: str = SHADER_NAME, effects=None,
               shadows: bool | None = None, skymap: str = "",
               shadow_resolution: int | None = None, aovs=(), textures=(),
-              displaced=None, shading_rate: float = DEFAULT_SHADING_RATE) -> TileStats:
+              displaced=None, shading_rate: float = DEFAULT_SHADING_RATE,
+              shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION) -> TileStats:
     """Write the RIB scene to the text file ``fh``, streaming the patch mesh row band by band.
 
     ``heightmap`` is the terrain as Cycles sees it (z is measured from its
@@ -578,8 +587,9 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     OpenEXR displays ``<name>.exr`` (``modules.aov_mask_names``, ``AOV_LINEAR``); ``textures``
     (tiff, texture) pairs of baked noise for ``MakeTexture``; ``displaced`` (a
     ``displacement.DisplacedTerrain``) writes the coarse patch mesh displaced by the height
-    texture instead of every sample; ``shading_rate`` the picture's ``ShadingRate``. Returns
-    what was written of the terrain.
+    texture instead of every sample; ``shading_rate`` and ``shading_interpolation`` (one of
+    :data:`SHADING_INTERPOLATIONS`) the picture's ``ShadingRate`` and ``ShadingInterpolation``.
+    Returns what was written of the terrain.
     """
     rows, cols = heightmap.heights.shape
     im = scene.image
@@ -681,6 +691,7 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     w("  # came closest to it (measured, docs/aqsis.md)\n")
     w("  PixelFilter \"gaussian\" 2 2\n")
     w(f"  ShadingRate {format_float(shading_rate)}\n")
+    w(f"  ShadingInterpolation {rib_string(shading_interpolation)}\n")
     w("  # no gain or gamma here: the rtc_sky imager writes the sRGB transfer function exactly\n")
     w("  Exposure 1 1\n")
     w("  Quantize \"rgba\" 255 0 255 0.5\n")

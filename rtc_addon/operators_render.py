@@ -358,7 +358,8 @@ class RTC_OT_export_rsl(bpy.types.Operator):
                 result = export_renderman(model_scene(props), out,
                                           overwrite=props.export_overwrite,
                                           render=props.export_render, noise=props.export_noise,
-                                          shading_rate=props.export_shading_rate)
+                                          shading_rate=props.export_shading_rate,
+                                          shading_interpolation=props.export_shading_interpolation)
         except (RTCError, OSError) as err:
             panel = getattr(err, "panel_message", None)
             self.report({"ERROR"}, panel() if panel is not None else str(err))

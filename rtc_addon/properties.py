@@ -681,11 +681,19 @@ class RTC_SceneSettings(PropertyGroup):
                                        "Cycles' own noise: Aqsis shows the Blender picture"),
                                       ("procedural", "Procedural", "Aqsis's noise() only, as the "
                                        "thesis: the same statistics, another pattern")])
-    export_shading_rate: FloatProperty(name="Shading Rate", default=1.0, min=0.05, soft_max=4.0,
+    export_shading_rate: FloatProperty(name="Shading Rate", default=1.0, min=0.01, soft_max=4.0,
                                        description="RenderMan ShadingRate of the picture (pixels "
                                                    "a micropolygon covers): 1 is RenderMan's "
                                                    "usual, 0.25 agrees closer with Cycles at about "
-                                                   "1.6x Aqsis's time")
+                                                   "1.6x Aqsis's time; 0.03 with Constant "
+                                                   "interpolation matches Cycles' layer masks")
+    export_shading_interpolation: EnumProperty(
+        name="Interpolation", default="smooth",
+        description="RenderMan ShadingInterpolation of the picture",
+        items=[("smooth", "Smooth", "Interpolate between the shaded micropolygon vertices "
+                "(RenderMan's usual)"),
+               ("constant", "Constant", "One value a micropolygon: point samples of the shader, "
+                "as Cycles takes them (with Shading Rate 0.03 the layers match Cycles')")])
     maps_dir: StringProperty(name="Maps Folder", description="Folder for Export Maps: height, "
                              "flow, curvature, aspect, exposure EXRs and the layer weights "
                              "(// = the .blend's folder; ~/RTC Terrain until it is saved)",

@@ -43,11 +43,14 @@ def _bake_sky(scene, fx):
 
 def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int | None = None,
                      render: bool = False, noise: str = "baked", bake_sky: bool = True,
-                     shading_rate: float = 1.0, progress=None) -> RenderManResult:
+                     shading_rate: float = 1.0, shading_interpolation: str = "smooth",
+                     progress=None) -> RenderManResult:
     """Export ``scene`` for RenderMan into ``out_dir`` and, with ``render``, render it with Aqsis.
 
     ``noise``: "baked" (Cycles' noise pattern) or "procedural" (``export_scene``);
-    ``shading_rate``: the picture's RenderMan ShadingRate (> 0; 0.25 agrees closer with Cycles).
+    ``shading_rate``: the picture's RenderMan ShadingRate (> 0; 0.25 agrees closer with Cycles);
+    ``shading_interpolation``: "smooth" or "constant" (with ShadingRate 0.03 the layers' masks
+    match Cycles', docs/aqsis.md).
     ``progress(text)`` gets one line per step. Raises an ``RTCError`` (ExportError,
     AqsisError) with one clear message; Aqsis is looked for before anything is written.
     """
@@ -63,7 +66,8 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
         if sky is not None:
             say(f"baked Cycles' sky for the RenderMan background ({time.monotonic() - t0:.1f} s)")
     files = export_scene(scene, out_dir, overwrite=overwrite, heightmap=hm, decimate=decimate,
-                         sky_image=sky, noise=noise, shading_rate=shading_rate)
+                         sky_image=sky, noise=noise, shading_rate=shading_rate,
+                         shading_interpolation=shading_interpolation)
     for f in files:
         say(f"wrote {f}")
     if not render:

@@ -587,6 +587,7 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
         box.prop(props, "export_render")
         box.prop(props, "export_noise")
         box.prop(props, "export_shading_rate")
+        box.prop(props, "export_shading_interpolation")
         box.operator("rtc.export_rsl", text="Export and Render" if props.export_render
                      else "Export RSL/RIB", icon="EXPORT")
 

@@ -1527,7 +1527,7 @@ _RIB_SIGNATURES = {
     "WorldBegin": "", "WorldEnd": "", "AttributeBegin": "", "AttributeEnd": "",
     "TransformBegin": "", "TransformEnd": "", "FrameBegin": "i", "FrameEnd": "",
     "LightSource": "si", "Surface": "s", "Basis": "xixi", "PatchMesh": "sisis",
-    "ShadingRate": "f", "Sides": "i", "Color": "a", "Opacity": "a",
+    "ShadingRate": "f", "ShadingInterpolation": "s", "Sides": "i", "Color": "a", "Opacity": "a",
     "Atmosphere": "s", "Polygon": "",
     "PixelFilter": "sff", "Hider": "s", "Quantize": "sffff", "ScreenWindow": "ffff",
     "MakeShadow": "ss", "MakeTexture": "sssssff", "Imager": "s", "Declare": "ss", "Patch": "s",

@@ -107,6 +107,8 @@ def no_temp_files(folder: pathlib.Path):
     (["render", "x.toml", "--out", "o.png", "--engine", "workbench"],
      "--engine: invalid choice: 'workbench'"),
     (["export-rsl", "x.toml", "--out", "d", "--shading-rate", "0"], "'0' must be > 0"),
+    (["export-rsl", "x.toml", "--out", "d", "--shading-interpolation", "linear"],
+     "--shading-interpolation: invalid choice: 'linear'"),
     (["frobnicate"], "frobnicate"),
 ])
 def test_usage_errors_are_one_line(argv, needle, capsys, tmp_path, monkeypatch):

@@ -80,7 +80,8 @@ def test_rib_parses_with_balanced_blocks_and_the_expected_requests(tmp_path):
     assert shadow_frame[-3:] == ["WorldEnd", "FrameEnd", "MakeShadow"]
     picture = [n for k, n in enumerate(r.name for r in doc.requests)
                if k == 0 or n != "PatchMesh" or doc.requests[k - 1].name != "PatchMesh"]
-    assert picture == ["FrameBegin", "Format", "PixelSamples", "PixelFilter", "ShadingRate", "Exposure",
+    assert picture == ["FrameBegin", "Format", "PixelSamples", "PixelFilter", "ShadingRate",
+                       "ShadingInterpolation", "Exposure",
                        "Quantize", "Display", "Imager", "Projection", "Clipping", "Transform",
                        "WorldBegin", "LightSource", "LightSource", "AttributeBegin", "Attribute",
                        "Surface", "Basis", "PatchMesh", "AttributeEnd", "WorldEnd", "FrameEnd"]
@@ -495,4 +496,23 @@ def test_shading_rate_is_the_users(tmp_path):
         with pytest.raises(ExportError, match="shading rate") as exc:
             export(tmp_path, scene_with(camera=WHOLE_MAP), name=f"bad{bad}", shading_rate=bad)
         assert "--shading-rate" in str(exc.value)
+        assert not (tmp_path / f"bad{bad}").exists()
+
+
+def test_shading_interpolation_is_the_users(tmp_path):
+    """``shading_interpolation`` (--shading-interpolation, Export › Interpolation) is the
+    picture's ShadingInterpolation, "smooth" unless chosen; anything else is one ExportError
+    naming the option, nothing written."""
+    from rtc_terrain.rsl_export.rsl_writer import ExportError
+
+    _, doc, _ = export(tmp_path, scene_with(camera=WHOLE_MAP))
+    assert doc.one("ShadingInterpolation").args == ["smooth"]
+    _, doc, _ = export(tmp_path, scene_with(camera=WHOLE_MAP), name="c",
+                       shading_interpolation="constant")
+    assert doc.one("ShadingInterpolation").args == ["constant"]
+    for bad in ("Constant", "linear", "", None):
+        with pytest.raises(ExportError, match="shading interpolation") as exc:
+            export(tmp_path, scene_with(camera=WHOLE_MAP), name=f"bad{bad}",
+                   shading_interpolation=bad)
+        assert "--shading-interpolation" in str(exc.value)
         assert not (tmp_path / f"bad{bad}").exists()

@@ -702,7 +702,10 @@ def test_export_rsl(props, tmp_path):
     with pytest.raises(RuntimeError, match="not empty"):
         bpy.ops.rtc.export_rsl()
     props.export_overwrite = True
+    props.export_shading_rate, props.export_shading_interpolation = 0.03, "constant"
     assert bpy.ops.rtc.export_rsl() == {"FINISHED"}
+    rib = (out / "terrain.rib").read_text()
+    assert "  ShadingRate 0.03\n  ShadingInterpolation \"constant\"\n" in rib
 
 
 def test_export_rsl_says_tick_overwrite_in_the_panel(props, tmp_path):

@@ -1,0 +1,64 @@
+"""The layers' masks in the real Aqsis against Cycles', at RenderMan's usual shading and at the
+export's setting for matching Cycles (``--shading-rate 0.03 --shading-interpolation constant``).
+
+The default scene at 160×100: Cycles (64 spp, shader AOVs) and Aqsis (``Display "+…"`` of the
+shader's mask outputs) from the same camera; IoU of mask > 0.5 over the terrain's pixels. The
+difference is along the layers' edges (REYES shades micropolygon vertices about a pixel apart
+at ShadingRate 1; docs/aqsis.md "Coverage IoU"). Needs Aqsis and the bpy module; skips with how
+to get them.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytest.importorskip("OpenImageIO")
+
+from rtc_terrain.rsl_export import aqsis  # noqa: E402
+from rtc_terrain.rsl_export.rib_writer import MATCHING_CYCLES  # noqa: E402
+from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+TOOLS = aqsis.find_aqsis()
+pytestmark = [pytest.mark.render,
+              pytest.mark.skipif(TOOLS is None, reason=f"Aqsis is not installed: {aqsis.HOW_TO_GET}")]
+
+#: Each layer's IoU with the matching setting at 160×100 (measured 0.968–0.983; at 320×200
+#: 0.982–0.991, where edge pixels are half the share).
+MIN_IOU_MATCHED = 0.96
+#: ... and its mismatch (1 − IoU) at most this share of the one at ShadingRate 1, smooth
+#: (measured 0.18–0.26).
+MAX_MISMATCH_RATIO = 0.4
+
+
+def test_the_matching_setting_brings_aqsis_masks_to_cycles(tmp_path):
+    import bench_aqsis as B
+
+    scene = B._sized(load_scene(ROOT / "scenes" / "default.toml"), 160, 100, 16)
+    _, cmasks, _, _, plan = B.cycles_render(scene, 64, tmp_path)
+    _, usual, _, _, _ = B.aqsis_render(scene, tmp_path)
+    _, matched, _, _, out = B.aqsis_render(scene, tmp_path, *MATCHING_CYCLES)
+    assert 'ShadingInterpolation "constant"' in (out / "terrain.rib").read_text()
+    terrain = cmasks[0] > 0.5
+    assert terrain.mean() > 0.5
+    report = {}
+    for lp in plan.layers[1:]:
+        c = cmasks[lp.index]
+        if (c[terrain] > 0.5).sum() < 500:        # the default scene's lichen shows nowhere
+            continue
+        assert np.all(np.isfinite(matched[lp.index])) and np.all(np.isfinite(usual[lp.index]))
+        iou_usual = B.iou(usual[lp.index], c, terrain)[0]
+        iou_matched = B.iou(matched[lp.index], c, terrain)[0]
+        report[lp.name] = (round(iou_usual, 3), round(iou_matched, 3))
+        assert iou_matched >= MIN_IOU_MATCHED, f"{lp.name}: IoU {iou_matched:.3f}"
+        assert 1 - iou_matched <= MAX_MISMATCH_RATIO * (1 - iou_usual), \
+            f"{lp.name}: IoU {iou_usual:.3f} at ShadingRate 1, {iou_matched:.3f} matched"
+    print("Aqsis vs Cycles, IoU (ShadingRate 1 smooth, 0.03 constant):", report)
+    assert len(report) == 3
