@@ -44,7 +44,8 @@ from rtc_terrain.node_groups.build import build_scene  # noqa: E402
 from rtc_terrain.node_groups.material import build_terrain_material, declare_aovs  # noqa: E402
 from rtc_terrain.rsl_export import aqsis  # noqa: E402
 from rtc_terrain.rsl_export.export import aov_names  # noqa: E402
-from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, MATCHING_CYCLES, RIB_FILE  # noqa: E402
+from rtc_terrain.rsl_export.export import MATCHING_CYCLES  # noqa: E402
+from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, RIB_FILE  # noqa: E402
 from rtc_terrain.rtc_addon.renderman import export_renderman  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
 
@@ -54,7 +55,7 @@ FRONT_PRESETS = ("default", "antarctica")
 SHADING_RATES = (4.0, 1.0, 0.25)
 PIXEL_SAMPLES = (1, 2, 4)
 REFERENCE = (0.25, 8)
-#: The export's setting for Cycles' masks: (ShadingRate, ShadingInterpolation).
+#: The export's settings for Cycles' masks (``--match-cycles``).
 MATCHED = MATCHING_CYCLES
 
 
@@ -120,7 +121,7 @@ def cycles_render(scene, samples: int, work: pathlib.Path, material=build_terrai
 
 
 def aqsis_render(scene, work: pathlib.Path, shading_rate: float = 1.0,
-                 shading_interpolation: str = "smooth"):
+                 shading_interpolation: str = "smooth", noise_resolution: int | None = None):
     """What ``export_renderman(..., render=True)`` renders (Cycles' sky baked for a physical
     sky, baked noise), exported once with AOVs: sRGB image, {layer index: mask}, render
     seconds, export seconds and the export folder."""
@@ -129,13 +130,14 @@ def aqsis_render(scene, work: pathlib.Path, shading_rate: float = 1.0,
     from rtc_terrain.terrain_model.effects import plan_effects
     from rtc_terrain.terrain_model.terrain import load_terrain, plan_for
 
-    out = work / f"rsl-sr{shading_rate:g}-{shading_interpolation}"
+    out = work / f"rsl-sr{shading_rate:g}-{shading_interpolation}-{noise_resolution or 'auto'}"
     t0 = time.perf_counter()
     hm = load_terrain(scene)
     fx = plan_effects(scene, hm)
     sky = bake_world_latlong(scene, fx) if fx.sky is not None else None
     files = export_scene(scene, out, heightmap=hm, sky_image=sky, aovs=True,
-                         shading_rate=shading_rate, shading_interpolation=shading_interpolation)
+                         shading_rate=shading_rate, shading_interpolation=shading_interpolation,
+                         noise_resolution=noise_resolution)
     export_s = time.perf_counter() - t0
     tools = aqsis.find_aqsis()
     aqsis.compile_shaders(tools, out, [f.name for f in files])
@@ -175,7 +177,7 @@ def agreement(presets, res, work_root):
         c128, cmask128, c128_s, _, _ = cycles_render(s16, 128, work)
         a, amask, a_s, export_s, _ = aqsis_render(s16, work)
         a4, amask4, a4_s, _, _ = aqsis_render(s16, work, shading_rate=0.25)
-        am, amaskm, am_s, _, _ = aqsis_render(s16, work, *MATCHED)
+        am, amaskm, am_s, _, _ = aqsis_render(s16, work, **MATCHED)
         terrain = amask[0] > 0.5 if 0 in amask else np.ones(a.shape[:2], bool)
         d16 = np.abs(a - c16).mean(axis=2)
         d128 = np.abs(a - c128).mean(axis=2)
@@ -262,7 +264,8 @@ def write_report(agree, fr, res):
              "counts by how much of it is covered instead of flipping at 0.5). For scale: the "
              "IoU of Cycles' own 16-spp masks against its 128-spp masks. ShadingRate 0.25: "
              "the same export with `--shading-rate 0.25` (the default is 1). Matched: "
-             f"`--shading-rate {MATCHED[0]:g} --shading-interpolation {MATCHED[1]}`.", "",
+             "`--match-cycles` (" + ", ".join(f"{k} {v}" for k, v in MATCHED.items()) + ").",
+             "",
              "| preset | mean abs, all px (16 spp) | all px (128 spp) | terrain px (128 spp) | "
              "Cycles 16 vs 128 spp | min layer IoU | min soft IoU | Cycles 16 vs 128 min IoU | "
              "Aqsis s | ShadingRate 0.25: all px (128 spp), min layer IoU, Aqsis s | "

@@ -178,6 +178,7 @@ RENDER = Command("render", run_render, _render_arguments,
 
 def _export_rsl_arguments(p) -> None:
     from ..rsl_export.noise_bake import NOISE_MODES
+    from ..rsl_export.export import MATCHING_CYCLES
     from ..rsl_export.rib_writer import SHADING_INTERPOLATIONS
 
     p.add_argument("scene", metavar="SCENE.toml", help="scene file")
@@ -191,18 +192,39 @@ def _export_rsl_arguments(p) -> None:
                    help="baked (default): the coarse noise octaves as textures of Cycles' "
                         "noise, so Aqsis shows the Blender picture; procedural: Aqsis's "
                         "noise() only, as the thesis")
-    p.add_argument("--shading-rate", type=positive_float, default=1.0, metavar="R",
+    p.add_argument("--shading-rate", type=positive_float, default=None, metavar="R",
                    help="the picture's RenderMan ShadingRate (pixels a micropolygon covers; "
                         "default 1): 0.25 agrees closer with Cycles at about 1.6x the render "
-                        "time; with 0.03 and --shading-interpolation constant the layers' "
-                        "masks match Cycles' (docs/aqsis.md)")
-    p.add_argument("--shading-interpolation", choices=SHADING_INTERPOLATIONS, default="smooth",
+                        "time")
+    p.add_argument("--shading-interpolation", choices=SHADING_INTERPOLATIONS, default=None,
                    help="the picture's RenderMan ShadingInterpolation: smooth (default) "
                         "between the shaded micropolygon vertices, or constant: one value a "
                         "micropolygon, point samples of the shader as Cycles takes them")
+    p.add_argument("--noise-resolution", type=positive_int, default=None, metavar="N",
+                   help="texels of the baked noise along the map's longer side (256..4096; "
+                        "default 4 a pixel of the image, at most 2048)")
+    p.add_argument("--match-cycles", action="store_true",
+                   help="the settings at which the layers' edges agree closest with Cycles' "
+                        "(" + ", ".join(f"--{k.replace('_', '-')} {v}"
+                                        for k, v in MATCHING_CYCLES.items())
+                        + "; about 10x Aqsis's time); an option given as well wins")
     p.add_argument("--render", action="store_true",
                    help="then compile every shader with aqsl and render terrain.tiff with "
                         "aqsis (Aqsis 1.8: PATH, or RTC_AQSIS=prefix)")
+
+
+def _quality_options(args) -> dict:
+    """shading_rate, shading_interpolation, noise_resolution: the options given, else
+    ``--match-cycles``'s, else the export's defaults."""
+    from ..rsl_export.export import MATCHING_CYCLES
+
+    chosen = {"shading_rate": 1.0, "shading_interpolation": "smooth", "noise_resolution": None}
+    if args.match_cycles:
+        chosen.update(MATCHING_CYCLES)
+    for key in chosen:
+        if getattr(args, key) is not None:
+            chosen[key] = getattr(args, key)
+    return chosen
 
 
 def run_export_rsl(args) -> int:
@@ -213,8 +235,7 @@ def run_export_rsl(args) -> int:
 
     result = export_renderman(load_scene(args.scene), args.out, overwrite=args.overwrite,
                               decimate=args.decimate, render=args.render, noise=args.noise,
-                              shading_rate=args.shading_rate,
-                              shading_interpolation=args.shading_interpolation, progress=say)
+                              progress=say, **_quality_options(args))
     if result.image is None:
         say(f"compile and render: {compile_hint(result.files)}")
     return 0

@@ -39,7 +39,8 @@ from .modules import (AOV_LINEAR, MODULE_FILES, aov_mask_names, comment_text,
 from .rib_writer import (DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE, RIB_FILE,
                          SHADING_INTERPOLATIONS, write_rib)
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
-from .noise_bake import NOISE_MODES, bake_resolution, bake_textures, plan_noise_bake, texture_files
+from .noise_bake import (NOISE_MODES, RESOLUTION_RANGE, bake_resolution, bake_textures,
+                         plan_noise_bake, texture_files)
 from .world import SKY_FILE, SKY_TEXTURE, SKY_TIFF, sky_imager_sl, write_sky_tiff, write_texture_tiff
 
 __all__ = ["export_scene", "EXPORT_FILES", "ExportError",
@@ -170,12 +171,20 @@ def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
         write_texture_tiff(folder / tex.tiff, bake_cloud_texture(fx.clouds, tex))
 
 
+#: The export's settings at which the layers' masks agree closest with Cycles' (``rtc
+#: export-rsl --match-cycles``): every micropolygon point-sampled a thirtieth of a pixel
+#: apart and the noise baked at 2048 texels, for about 10x Aqsis's time
+#: (docs/aqsis.md "Matching Cycles' masks").
+MATCHING_CYCLES = {"shading_rate": 0.03, "shading_interpolation": "constant",
+                   "noise_resolution": 2048}
+
+
 def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
                  decimate: int | None = None, sky_image=None,
                  aovs: bool = False, noise: str = "baked",
                  shading_rate: float = DEFAULT_SHADING_RATE,
-                 shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION
-                 ) -> list[pathlib.Path]:
+                 shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION,
+                 noise_resolution: int | None = None) -> list[pathlib.Path]:
     """Write the scene's RSL modules and ``terrain.rib`` into ``out_dir``.
 
     Parameters
@@ -217,7 +226,12 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         The picture's ``ShadingInterpolation``: "smooth" (default) interpolates between the
         shaded micropolygon vertices, "constant" takes one value a micropolygon (point samples
         of the shader, as Cycles); with ShadingRate 0.03 the layers' masks agree with Cycles'
-        at IoU ≥ 0.98 (docs/aqsis.md "Matching Cycles' masks").
+        closer (docs/aqsis.md "Matching Cycles' masks").
+    noise_resolution : int, optional
+        Texels of the baked noise along the map's longer side (256..4096); default
+        ``bake_resolution`` (4 a pixel of the image's longer side, 256..2048). Finer bakes
+        more of the crossover noise's octaves as Cycles' pattern instead of Aqsis's
+        ``noise()``, which shows near the camera.
 
     Returns
     -------
@@ -237,6 +251,15 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
                           f"of {', '.join(SHADING_INTERPOLATIONS)}",
                           "use --shading-interpolation smooth or --shading-interpolation constant",
                           panel_fix="choose Smooth or Constant shading interpolation")
+    lo, hi = RESOLUTION_RANGE
+    if noise_resolution is not None and (isinstance(noise_resolution, bool)
+                                         or not isinstance(noise_resolution, int)
+                                         or not lo <= noise_resolution <= hi):
+        raise ExportError(out_dir, f"noise resolution {noise_resolution!r} is not a whole "
+                          f"number of texels in {lo}..{hi}",
+                          f"use --noise-resolution {lo}..{hi} (2048 matches Cycles closer), or "
+                          "leave it out for 4 texels a pixel",
+                          panel_fix=f"set Noise Texels to 0 (automatic) or {lo}..{hi}")
     factor = _check_decimate(decimate, out_dir)
     _check_folder(out_dir, overwrite)
     hm = _as_heightmap(heightmap, scene)
@@ -249,8 +272,8 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
                           panel_fix="choose Baked or Procedural noise")
     plan = plan_for(scene, hm)
     fx = plan_effects(scene, hm)
-    bake = (plan_noise_bake(plan, hm, bake_resolution(scene.image.width, scene.image.height))
-            if noise == "baked" else None)
+    texels = noise_resolution or bake_resolution(scene.image.width, scene.image.height)
+    bake = plan_noise_bake(plan, hm, texels) if noise == "baked" else None
     if sky_image is not None:
         sky_image = np.asarray(sky_image, dtype=np.float32)
         if sky_image.ndim != 3 or sky_image.shape[2] < 3 or min(sky_image.shape[:2]) < 2 \

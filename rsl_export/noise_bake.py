@@ -32,7 +32,7 @@ from ..terrain_model.plan import ScenePlan, TurbulencePlan
 from ..terrain_model.reference import turbulence as reference_turbulence
 
 __all__ = ["NOISE_MODES", "BakedTurbulence", "NoiseBake", "plan_noise_bake", "bspline_heights",
-           "bake_resolution", "texture_files"]
+           "bake_resolution", "texture_files", "RESOLUTION_RANGE"]
 
 NOISE_MODES = ("baked", "procedural")
 #: A texel resolves an octave when f · texel ≤ this (4 texels a cycle).
@@ -77,6 +77,11 @@ class NoiseBake:
 def texture_files(n: int) -> tuple:
     """(tiff, texture) file names of baked texture ``n``."""
     return f"rtc_noise_{n}.tif", f"rtc_noise_{n}.tex"
+
+
+#: The texels along the map's longer side a user may ask for (``--noise-resolution``): a
+#: 4096² texture of three turbulences is 100 MB as a TIFF, and a scene has up to 10 of them.
+RESOLUTION_RANGE = (256, 4096)
 
 
 def bake_resolution(image_width: int, image_height: int) -> int:

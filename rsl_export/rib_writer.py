@@ -561,9 +561,6 @@ DEFAULT_SHADING_RATE = 1.0
 #: as Cycles takes them; measured closer to Cycles' layer masks at ShadingRate <= 0.1).
 SHADING_INTERPOLATIONS = ("smooth", "constant")
 DEFAULT_SHADING_INTERPOLATION = "smooth"
-#: (ShadingRate, ShadingInterpolation) at which the layers' masks agree with Cycles' along
-#: their edges too, at about 10x Aqsis's time (docs/aqsis.md "Matching Cycles' masks").
-MATCHING_CYCLES = (0.03, "constant")
 
 
 def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameters, *,

@@ -324,6 +324,41 @@ class RTC_OT_predict_quality(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _from_exporter(op, module: str, name: str):
+    """``name`` from the package's ``module`` (the RSL exporter and what uses it), or None
+    after reporting that the exporter is not available."""
+    import importlib
+
+    try:
+        return getattr(importlib.import_module(f"..{module}", __package__), name)
+    except ImportError as err:
+        op.report({"ERROR"}, f"The RSL exporter is not available: {err}")
+        return None
+
+
+class RTC_OT_export_match_cycles(bpy.types.Operator):
+    """Set Shading Rate, Interpolation and Noise Resolution to where Aqsis's layer edges agree
+    closest with Cycles' (about 10x Aqsis's time)"""
+
+    bl_idname = "rtc.export_match_cycles"
+    bl_label = "Match Cycles"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return rtc_scene_poll(cls, context)
+
+    def execute(self, context):
+        matching = _from_exporter(self, "rsl_export.export", "MATCHING_CYCLES")
+        if matching is None:
+            return {"CANCELLED"}
+        props = context.scene.rtc
+        props.export_shading_rate = matching["shading_rate"]
+        props.export_shading_interpolation = matching["shading_interpolation"]
+        props.export_noise_resolution = matching["noise_resolution"]
+        return {"FINISHED"}
+
+
 class RTC_OT_export_rsl(bpy.types.Operator):
     """Export the scene as RenderMan shading-language modules and a RIB scene (for Aqsis)"""
 
@@ -345,10 +380,8 @@ class RTC_OT_export_rsl(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        try:
-            from .renderman import export_renderman
-        except ImportError as err:
-            self.report({"ERROR"}, f"The RSL exporter is not available: {err}")
+        export_renderman = _from_exporter(self, "rtc_addon.renderman", "export_renderman")
+        if export_renderman is None:
             return {"CANCELLED"}
         props = context.scene.rtc
         out, remark = output_path(self.directory or props.export_dir)
@@ -359,7 +392,8 @@ class RTC_OT_export_rsl(bpy.types.Operator):
                                           overwrite=props.export_overwrite,
                                           render=props.export_render, noise=props.export_noise,
                                           shading_rate=props.export_shading_rate,
-                                          shading_interpolation=props.export_shading_interpolation)
+                                          shading_interpolation=props.export_shading_interpolation,
+                                          noise_resolution=props.export_noise_resolution or None)
         except (RTCError, OSError) as err:
             panel = getattr(err, "panel_message", None)
             self.report({"ERROR"}, panel() if panel is not None else str(err))
@@ -419,6 +453,7 @@ classes = (
     RTC_OT_build_terrain,
     RTC_OT_render_image,
     RTC_OT_predict_quality,
+    RTC_OT_export_match_cycles,
     RTC_OT_export_rsl,
     RTC_OT_toggle_coverage_preview,
 )

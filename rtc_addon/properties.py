@@ -686,7 +686,8 @@ class RTC_SceneSettings(PropertyGroup):
                                                    "a micropolygon covers): 1 is RenderMan's "
                                                    "usual, 0.25 agrees closer with Cycles at about "
                                                    "1.6x Aqsis's time; 0.03 with Constant "
-                                                   "interpolation matches Cycles' layer masks")
+                                                   "interpolation and Noise Resolution 2048 "
+                                                   "matches Cycles' layer edges closest")
     export_shading_interpolation: EnumProperty(
         name="Interpolation", default="smooth",
         description="RenderMan ShadingInterpolation of the picture",
@@ -694,6 +695,11 @@ class RTC_SceneSettings(PropertyGroup):
                 "(RenderMan's usual)"),
                ("constant", "Constant", "One value a micropolygon: point samples of the shader, "
                 "as Cycles takes them (with Shading Rate 0.03 the layers match Cycles')")])
+    export_noise_resolution: IntProperty(
+        name="Noise Texels", default=0, min=0, max=4096,
+        description="Texels of the baked noise along the map's longer side, 256..4096 "
+                    "(0 = 4 a pixel of the image, at most 2048); finer bakes more of the "
+                    "crossover noise as Cycles' pattern, which shows near the camera")
     maps_dir: StringProperty(name="Maps Folder", description="Folder for Export Maps: height, "
                              "flow, curvature, aspect, exposure EXRs and the layer weights "
                              "(// = the .blend's folder; ~/RTC Terrain until it is saved)",

@@ -44,13 +44,14 @@ def _bake_sky(scene, fx):
 def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int | None = None,
                      render: bool = False, noise: str = "baked", bake_sky: bool = True,
                      shading_rate: float = 1.0, shading_interpolation: str = "smooth",
-                     progress=None) -> RenderManResult:
+                     noise_resolution: int | None = None, progress=None) -> RenderManResult:
     """Export ``scene`` for RenderMan into ``out_dir`` and, with ``render``, render it with Aqsis.
 
     ``noise``: "baked" (Cycles' noise pattern) or "procedural" (``export_scene``);
     ``shading_rate``: the picture's RenderMan ShadingRate (> 0; 0.25 agrees closer with Cycles);
-    ``shading_interpolation``: "smooth" or "constant" (with ShadingRate 0.03 the layers' masks
-    match Cycles', docs/aqsis.md).
+    ``shading_interpolation``: "smooth" or "constant"; ``noise_resolution``: texels of the baked
+    noise along the map (None: 4 a pixel); ``export.MATCHING_CYCLES`` holds the three for
+    matching Cycles' masks (docs/aqsis.md).
     ``progress(text)`` gets one line per step. Raises an ``RTCError`` (ExportError,
     AqsisError) with one clear message; Aqsis is looked for before anything is written.
     """
@@ -67,7 +68,8 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
             say(f"baked Cycles' sky for the RenderMan background ({time.monotonic() - t0:.1f} s)")
     files = export_scene(scene, out_dir, overwrite=overwrite, heightmap=hm, decimate=decimate,
                          sky_image=sky, noise=noise, shading_rate=shading_rate,
-                         shading_interpolation=shading_interpolation)
+                         shading_interpolation=shading_interpolation,
+                         noise_resolution=noise_resolution)
     for f in files:
         say(f"wrote {f}")
     if not render:

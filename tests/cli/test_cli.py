@@ -109,6 +109,7 @@ def no_temp_files(folder: pathlib.Path):
     (["export-rsl", "x.toml", "--out", "d", "--shading-rate", "0"], "'0' must be > 0"),
     (["export-rsl", "x.toml", "--out", "d", "--shading-interpolation", "linear"],
      "--shading-interpolation: invalid choice: 'linear'"),
+    (["export-rsl", "x.toml", "--out", "d", "--noise-resolution", "0"], "≥ 1"),
     (["frobnicate"], "frobnicate"),
 ])
 def test_usage_errors_are_one_line(argv, needle, capsys, tmp_path, monkeypatch):
@@ -116,6 +117,23 @@ def test_usage_errors_are_one_line(argv, needle, capsys, tmp_path, monkeypatch):
     assert cli_main(argv) == cli_args.EXIT_USAGE
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("rtc: error: ") and needle in err, err
+
+
+def test_match_cycles_sets_the_export_quality_and_an_explicit_option_wins():
+    from rtc_terrain.cli.commands import _quality_options
+    from rtc_terrain.cli.main import build_parser
+    from rtc_terrain.rsl_export.export import MATCHING_CYCLES
+
+    def options(*extra):
+        return _quality_options(build_parser().parse_args(["export-rsl", "x.toml", "--out", "d",
+                                                           *extra]))
+
+    assert options() == {"shading_rate": 1.0, "shading_interpolation": "smooth",
+                         "noise_resolution": None}
+    assert options("--match-cycles") == MATCHING_CYCLES
+    assert options("--match-cycles", "--shading-rate", "0.1") == {**MATCHING_CYCLES,
+                                                                  "shading_rate": 0.1}
+    assert options("--noise-resolution", "1024")["noise_resolution"] == 1024
 
 
 def test_missing_scene_file_in_process(capsys, tmp_path):

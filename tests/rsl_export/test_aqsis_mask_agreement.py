@@ -1,5 +1,6 @@
 """The layers' masks in the real Aqsis against Cycles', at RenderMan's usual shading and at the
-export's setting for matching Cycles (``--shading-rate 0.03 --shading-interpolation constant``).
+shading of the export's setting for matching Cycles (``--match-cycles``: ShadingRate 0.03,
+constant interpolation).
 
 The default scene at 160×100: Cycles (64 spp, shader AOVs) and Aqsis (``Display "+…"`` of the
 shader's mask outputs) from the same camera; IoU of mask > 0.5 over the terrain's pixels. The
@@ -20,7 +21,7 @@ bpy = pytest.importorskip("bpy")
 pytest.importorskip("OpenImageIO")
 
 from rtc_terrain.rsl_export import aqsis  # noqa: E402
-from rtc_terrain.rsl_export.rib_writer import MATCHING_CYCLES  # noqa: E402
+from rtc_terrain.rsl_export.export import MATCHING_CYCLES  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -44,7 +45,10 @@ def test_the_matching_setting_brings_aqsis_masks_to_cycles(tmp_path):
     scene = B._sized(load_scene(ROOT / "scenes" / "default.toml"), 160, 100, 16)
     _, cmasks, _, _, plan = B.cycles_render(scene, 64, tmp_path)
     _, usual, _, _, _ = B.aqsis_render(scene, tmp_path)
-    _, matched, _, _, out = B.aqsis_render(scene, tmp_path, *MATCHING_CYCLES)
+    # the noise at the image's own 4 texels a pixel: baking 2048 texels takes 30-50 s here,
+    # bench_aqsis measures the whole setting
+    _, matched, _, _, out = B.aqsis_render(scene, tmp_path,
+                                           **{**MATCHING_CYCLES, "noise_resolution": None})
     assert 'ShadingInterpolation "constant"' in (out / "terrain.rib").read_text()
     terrain = cmasks[0] > 0.5
     assert terrain.mean() > 0.5

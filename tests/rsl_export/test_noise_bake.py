@@ -128,3 +128,33 @@ def test_baked_export_reads_its_textures(tmp_path):
     procedural = export_scene(scene, tmp_path / "p", heightmap=hm, noise="procedural")
     assert not [f for f in procedural if f.name.startswith("rtc_noise_")]
     assert "rtc_turbulence_baked" not in (tmp_path / "p" / "turbulence.h").read_text()
+
+
+def test_noise_resolution_is_the_users(tmp_path):
+    """``noise_resolution`` (--noise-resolution, Export › Noise Resolution) sets the baked
+    textures' texels along the map's longer side, and with them the octave split (a finer
+    texel bakes more octaves); outside 256..4096 it is one ExportError naming the option,
+    nothing written."""
+    from OpenImageIO import ImageInput
+
+    from rtc_terrain.rsl_export.rsl_writer import ExportError
+
+    scene, hm = _scene(), _map()
+    plan = plan_for(scene, hm)
+    for texels in (256, 1024):
+        export_scene(scene, tmp_path / f"r{texels}", heightmap=hm, noise_resolution=texels)
+        inp = ImageInput.open(str(tmp_path / f"r{texels}" / texture_files(0)[0]))
+        assert max(inp.spec().width, inp.spec().height) == texels
+        inp.close()
+        bake = plan_noise_bake(plan, hm, texels)
+        setting = (tmp_path / f"r{texels}" / "setting.h").read_text()
+        for e in bake.entries.values():
+            if e.slot == 4:
+                assert f"#define L{e.layer}_CROSS_REST_OCTAVES {e.tp.octaves - e.split}" in setting
+    splits = [plan_noise_bake(plan, hm, t).entries[(1, 4)].split for t in (256, 1024)]
+    assert splits[0] < splits[1]
+    for bad in (0, 255, 4097, 1024.0, True, "2048"):
+        with pytest.raises(ExportError, match="noise resolution") as exc:
+            export_scene(scene, tmp_path / f"bad{bad}", heightmap=hm, noise_resolution=bad)
+        assert "--noise-resolution" in str(exc.value)
+        assert not (tmp_path / f"bad{bad}").exists()

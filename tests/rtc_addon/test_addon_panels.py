@@ -192,9 +192,9 @@ def test_root_selected(props):
     assert ("template_list", ("RTC_UL_layers", "layers"), {"rows": 6}) in layers
     render = ops_drawn(logs["RTC_PT_render"])
     assert render == ["rtc.predict_quality", "rtc.build_terrain", "rtc.render_image",
-                      "rtc.export_rsl", "rtc.export_maps"]
+                      "rtc.export_match_cycles", "rtc.export_rsl", "rtc.export_maps"]
     # Build, Render and Export at the top of the tab, without scrolling
-    assert ops_drawn(logs["RTC_PT_scene"])[-3:] == render[1:4]
+    assert ops_drawn(logs["RTC_PT_scene"])[-3:] == [render[1], render[2], render[4]]
     terrain = ops_drawn(logs["RTC_PT_terrain"])
     assert terrain == ["rtc.import_heightmap", "rtc.generate_terrain"]
     drawn = {p for _, p in props_drawn(terrain_log(logs))}
