@@ -43,8 +43,7 @@ import bpy  # noqa: E402
 from rtc_terrain.node_groups.build import build_scene  # noqa: E402
 from rtc_terrain.node_groups.material import build_terrain_material, declare_aovs  # noqa: E402
 from rtc_terrain.rsl_export import aqsis  # noqa: E402
-from rtc_terrain.rsl_export.export import aov_names  # noqa: E402
-from rtc_terrain.rsl_export.export import MATCHING_CYCLES  # noqa: E402
+from rtc_terrain.rsl_export.export import MATCHING_CYCLES, aov_names  # noqa: E402
 from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, RIB_FILE  # noqa: E402
 from rtc_terrain.rtc_addon.renderman import export_renderman  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
@@ -55,8 +54,6 @@ FRONT_PRESETS = ("default", "antarctica")
 SHADING_RATES = (4.0, 1.0, 0.25)
 PIXEL_SAMPLES = (1, 2, 4)
 REFERENCE = (0.25, 8)
-#: The export's settings for Cycles' masks (``--match-cycles``).
-MATCHED = MATCHING_CYCLES
 
 
 def _read(path) -> np.ndarray:
@@ -177,7 +174,7 @@ def agreement(presets, res, work_root):
         c128, cmask128, c128_s, _, _ = cycles_render(s16, 128, work)
         a, amask, a_s, export_s, _ = aqsis_render(s16, work)
         a4, amask4, a4_s, _, _ = aqsis_render(s16, work, shading_rate=0.25)
-        am, amaskm, am_s, _, _ = aqsis_render(s16, work, **MATCHED)
+        am, amaskm, am_s, _, _ = aqsis_render(s16, work, **MATCHING_CYCLES)
         terrain = amask[0] > 0.5 if 0 in amask else np.ones(a.shape[:2], bool)
         d16 = np.abs(a - c16).mean(axis=2)
         d128 = np.abs(a - c128).mean(axis=2)
@@ -264,7 +261,8 @@ def write_report(agree, fr, res):
              "counts by how much of it is covered instead of flipping at 0.5). For scale: the "
              "IoU of Cycles' own 16-spp masks against its 128-spp masks. ShadingRate 0.25: "
              "the same export with `--shading-rate 0.25` (the default is 1). Matched: "
-             "`--match-cycles` (" + ", ".join(f"{k} {v}" for k, v in MATCHED.items()) + ").",
+             "`--match-cycles` ("
+             + ", ".join(f"{k} {v}" for k, v in MATCHING_CYCLES.items()) + ").",
              "",
              "| preset | mean abs, all px (16 spp) | all px (128 spp) | terrain px (128 spp) | "
              "Cycles 16 vs 128 spp | min layer IoU | min soft IoU | Cycles 16 vs 128 min IoU | "

@@ -217,8 +217,10 @@ def _quality_options(args) -> dict:
     """shading_rate, shading_interpolation, noise_resolution: the options given, else
     ``--match-cycles``'s, else the export's defaults."""
     from ..rsl_export.export import MATCHING_CYCLES
+    from ..rsl_export.rib_writer import DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE
 
-    chosen = {"shading_rate": 1.0, "shading_interpolation": "smooth", "noise_resolution": None}
+    chosen = {"shading_rate": DEFAULT_SHADING_RATE,
+              "shading_interpolation": DEFAULT_SHADING_INTERPOLATION, "noise_resolution": None}
     if args.match_cycles:
         chosen.update(MATCHING_CYCLES)
     for key in chosen:

@@ -171,6 +171,30 @@ def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
         write_texture_tiff(folder / tex.tiff, bake_cloud_texture(fx.clouds, tex))
 
 
+def _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_resolution):
+    """One ExportError naming the option (and the panel field) for a bad ShadingRate,
+    ShadingInterpolation or noise resolution."""
+    if isinstance(shading_rate, bool) or not (isinstance(shading_rate, (int, float))
+                                              and math.isfinite(shading_rate) and shading_rate > 0):
+        raise ExportError(out_dir, f"shading rate {shading_rate!r} is not a number > 0",
+                          "use --shading-rate 1 (RenderMan's usual) or 0.25 (closer to Cycles)",
+                          panel_fix="set Shading Rate to 1, or 0.25 to agree closer with Cycles")
+    if shading_interpolation not in SHADING_INTERPOLATIONS:
+        raise ExportError(out_dir, f"shading interpolation {shading_interpolation!r} is not one "
+                          f"of {', '.join(SHADING_INTERPOLATIONS)}",
+                          "use --shading-interpolation smooth or --shading-interpolation constant",
+                          panel_fix="choose Smooth or Constant shading interpolation")
+    lo, hi = RESOLUTION_RANGE
+    if noise_resolution is not None and (isinstance(noise_resolution, bool)
+                                         or not isinstance(noise_resolution, int)
+                                         or not lo <= noise_resolution <= hi):
+        raise ExportError(out_dir, f"noise resolution {noise_resolution!r} is not a whole "
+                          f"number of texels in {lo}..{hi}",
+                          f"use --noise-resolution {lo}..{hi} (2048 matches Cycles closer), or "
+                          "leave it out for 4 texels a pixel",
+                          panel_fix=f"set Noise Texels to 0 (automatic) or {lo}..{hi}")
+
+
 #: The export's settings at which the layers' masks agree closest with Cycles' (``rtc
 #: export-rsl --match-cycles``): every micropolygon point-sampled a thirtieth of a pixel
 #: apart and the noise baked at 2048 texels, for about 10x Aqsis's time
@@ -241,25 +265,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     """
     out_dir = pathlib.Path(os.fspath(out_dir))
     validate_scene(scene)
-    if isinstance(shading_rate, bool) or not (isinstance(shading_rate, (int, float))
-                                              and math.isfinite(shading_rate) and shading_rate > 0):
-        raise ExportError(out_dir, f"shading rate {shading_rate!r} is not a number > 0",
-                          "use --shading-rate 1 (RenderMan's usual) or 0.25 (closer to Cycles)",
-                          panel_fix="set Shading Rate to 1, or 0.25 to agree closer with Cycles")
-    if shading_interpolation not in SHADING_INTERPOLATIONS:
-        raise ExportError(out_dir, f"shading interpolation {shading_interpolation!r} is not one "
-                          f"of {', '.join(SHADING_INTERPOLATIONS)}",
-                          "use --shading-interpolation smooth or --shading-interpolation constant",
-                          panel_fix="choose Smooth or Constant shading interpolation")
-    lo, hi = RESOLUTION_RANGE
-    if noise_resolution is not None and (isinstance(noise_resolution, bool)
-                                         or not isinstance(noise_resolution, int)
-                                         or not lo <= noise_resolution <= hi):
-        raise ExportError(out_dir, f"noise resolution {noise_resolution!r} is not a whole "
-                          f"number of texels in {lo}..{hi}",
-                          f"use --noise-resolution {lo}..{hi} (2048 matches Cycles closer), or "
-                          "leave it out for 4 texels a pixel",
-                          panel_fix=f"set Noise Texels to 0 (automatic) or {lo}..{hi}")
+    _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_resolution)
     factor = _check_decimate(decimate, out_dir)
     _check_folder(out_dir, overwrite)
     hm = _as_heightmap(heightmap, scene)

@@ -324,20 +324,8 @@ class RTC_OT_predict_quality(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def _from_exporter(op, module: str, name: str):
-    """``name`` from the package's ``module`` (the RSL exporter and what uses it), or None
-    after reporting that the exporter is not available."""
-    import importlib
-
-    try:
-        return getattr(importlib.import_module(f"..{module}", __package__), name)
-    except ImportError as err:
-        op.report({"ERROR"}, f"The RSL exporter is not available: {err}")
-        return None
-
-
 class RTC_OT_export_match_cycles(bpy.types.Operator):
-    """Set Shading Rate, Interpolation and Noise Resolution to where Aqsis's layer edges agree
+    """Set Shading Rate, Interpolation and Noise Texels to where Aqsis's layer edges agree
     closest with Cycles' (about 10x Aqsis's time)"""
 
     bl_idname = "rtc.export_match_cycles"
@@ -349,13 +337,11 @@ class RTC_OT_export_match_cycles(bpy.types.Operator):
         return rtc_scene_poll(cls, context)
 
     def execute(self, context):
-        matching = _from_exporter(self, "rsl_export.export", "MATCHING_CYCLES")
-        if matching is None:
-            return {"CANCELLED"}
+        from ..rsl_export.export import MATCHING_CYCLES
+
         props = context.scene.rtc
-        props.export_shading_rate = matching["shading_rate"]
-        props.export_shading_interpolation = matching["shading_interpolation"]
-        props.export_noise_resolution = matching["noise_resolution"]
+        for key, value in MATCHING_CYCLES.items():
+            setattr(props, f"export_{key}", value)
         return {"FINISHED"}
 
 
@@ -380,8 +366,10 @@ class RTC_OT_export_rsl(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        export_renderman = _from_exporter(self, "rtc_addon.renderman", "export_renderman")
-        if export_renderman is None:
+        try:
+            from .renderman import export_renderman
+        except ImportError as err:
+            self.report({"ERROR"}, f"The RSL exporter is not available: {err}")
             return {"CANCELLED"}
         props = context.scene.rtc
         out, remark = output_path(self.directory or props.export_dir)

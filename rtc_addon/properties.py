@@ -686,7 +686,7 @@ class RTC_SceneSettings(PropertyGroup):
                                                    "a micropolygon covers): 1 is RenderMan's "
                                                    "usual, 0.25 agrees closer with Cycles at about "
                                                    "1.6x Aqsis's time; 0.03 with Constant "
-                                                   "interpolation and Noise Resolution 2048 "
+                                                   "interpolation and Noise Texels 2048 "
                                                    "matches Cycles' layer edges closest")
     export_shading_interpolation: EnumProperty(
         name="Interpolation", default="smooth",

@@ -16,7 +16,8 @@ import time
 
 from ..rsl_export import aqsis as _aqsis
 from ..rsl_export.export import compile_hint, export_scene
-from ..rsl_export.rib_writer import IMAGE_FILE, RIB_FILE
+from ..rsl_export.rib_writer import (DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE,
+                                     IMAGE_FILE, RIB_FILE)
 from ..terrain_model.effects import plan_effects
 from ..terrain_model.terrain import load_terrain
 
@@ -43,7 +44,8 @@ def _bake_sky(scene, fx):
 
 def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int | None = None,
                      render: bool = False, noise: str = "baked", bake_sky: bool = True,
-                     shading_rate: float = 1.0, shading_interpolation: str = "smooth",
+                     shading_rate: float = DEFAULT_SHADING_RATE,
+                     shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION,
                      noise_resolution: int | None = None, progress=None) -> RenderManResult:
     """Export ``scene`` for RenderMan into ``out_dir`` and, with ``render``, render it with Aqsis.
 
