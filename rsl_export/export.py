@@ -33,6 +33,7 @@ from .displacement import (HEIGHTS_SL, HEIGHTS_TIFF, displaced_terrain, heights_
                            write_heights_tiff)
 from .effects import effect_files, render_effect_shaders
 from .field_refine import refine_factor, refine_values, refined_grid
+from .texture_filter import presharpen
 from .effects import bake_cloud_texture, cloud_texture_files, cloud_textures, render_cloud_shaders
 from .modules import (AOV_LINEAR, MODULE_FILES, aov_mask_names, comment_text,
                       field_texture_files, layer_symbols, shader_parameters)
@@ -129,11 +130,12 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
         with open(folder / HEIGHTS_SL, "w", encoding="ascii", newline="\n") as fh:
             fh.write(heights_shader(comment_text(scene.name), version))
     k = refine_factor(plan.field_grid) if plan.fields and plan.field_grid is not None else 1
-    if k > 1:                      # Aqsis's texture filter blurs by ≥ 2 texels: refine the fields
+    if k > 1:                      # Aqsis's texture filter blurs by a texel: refine the fields
         plan = dataclasses.replace(plan, field_grid=refined_grid(plan.field_grid, k))
     write_shader_modules(folder, plan, scene_name=scene.name, version=version, bake=bake)
     for name, values in (compute_fields(heightmap, plan.fields).items() if plan.fields else ()):
-        write_tiff(folder / field_texture_files(name)[0], refine_values(values, k))
+        # presharpened: Aqsis's point lookups at the texel centres give the samples back
+        write_tiff(folder / field_texture_files(name)[0], presharpen(refine_values(values, k)))
     if bake is not None:
         for n, pixels in bake_textures(bake, heightmap):
             write_texture_tiff(folder / texture_files(n)[0], pixels)

@@ -1,15 +1,16 @@
-"""The analysis fields for Aqsis, refined so that its texture filter does not blur them.
+"""The analysis fields for Aqsis: refined and presharpened, so its texture filter keeps them.
 
-Aqsis 1.8's ``texture()`` is an EWA (Gaussian) filter whose footprint is at least
-``minwidth`` = 2 texels even for a point lookup, so reading the fields' samples at
-their texel centres returned a Gaussian-weighted average of the neighbours: a narrow
-flow channel (a 1–2 cell ridge of high flow) lost its peak and the layer that
+Aqsis 1.8's ``texture()`` is an EWA (Gaussian) filter with a reconstruction variance of
+about 0.2 texel² even for a point lookup (``texture_filter``): reading the fields'
+samples at their texel centres returned (t₀ + 0.09·Σ four neighbours) / 1.36, so a
+narrow flow channel (a 1–2 cell ridge of high flow) lost its peak and the layer that
 follows it came out narrower than in Cycles, which interpolates the samples
 bilinearly. The export therefore writes each field at ``k`` texels a cell — the
 bilinear interpolation of the samples at ``k``·(cols − 1) + 1 by ``k``·(rows − 1) + 1
-points, which the shader's own bilinear between texel centres reproduces exactly —
-so Aqsis's blur is ``k`` times narrower in metres. ``k`` = :data:`REFINE` where the
-texture stays within :data:`MAX_TEXELS` a side, less (at least 1) for big maps.
+points, which the shader's own bilinear between texel centres reproduces exactly — and
+presharpens those texels (``texture_filter.presharpen``) so that the lookups at their
+centres return them exactly. ``k`` = :data:`REFINE` where the texture stays within
+:data:`MAX_TEXELS` a side, less (at least 1) for big maps.
 """
 
 from __future__ import annotations

@@ -34,6 +34,7 @@ import numpy as np
 from ..terrain_model.layers import FIELD_QUANTITIES
 from ..terrain_model.plan import LayerPlan, ScenePlan, TurbulencePlan
 from .identifiers import unique_identifiers
+from .noise_bake import MARGIN as NOISE_MARGIN
 from .numbers import format_float, format_int
 
 __all__ = ["SHADER_NAME", "MODULE_FILES", "ShaderParameter", "LayerSymbols", "layer_symbols",
@@ -429,7 +430,7 @@ def _turbulence_h(feat, head) -> str:
             out += [
                 "",
                 "/* The same T with its coarse octaves read from a texture of Cycles' noise on the",
-                " * terrain (noise_bake: value = T_low / scale, channel of map), the rest",
+                " * terrain (noise_bake: presharpened T_low / scale, channel of map), the rest",
                 " * (from freq, amp) procedural. */",
                 '#include "setting.h"',
                 "float rtc_turbulence_baked(point Pt; string map; float channel, scale, freq, amp,",
@@ -437,7 +438,7 @@ def _turbulence_h(feat, head) -> str:
                 "{",
                 "    float ss = (xcomp(Pt) - RTC_MAP_X0) / RTC_MAP_WIDTH;",
                 "    float tt = (RTC_MAP_Y1 - ycomp(Pt)) / RTC_MAP_HEIGHT;",
-                "    float low = scale * float texture(map[channel], ss, tt);",
+                f"    float low = scale * ({1 + 2 * NOISE_MARGIN:g} * float texture(map[channel], ss, tt) - {NOISE_MARGIN:g});",
                 "    float high = rtc_turbulence(Pt, freq, amp, octaves, persistence, offset);",
                 "    return low + high;",
                 "}",

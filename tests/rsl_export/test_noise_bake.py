@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from rtc_terrain.rsl_export import export_scene
-from rtc_terrain.rsl_export.noise_bake import (RESOLVED, bake_textures, bspline_heights,
-                                               plan_noise_bake, texture_files)
+from rtc_terrain.rsl_export.noise_bake import (MARGIN, RESOLVED, bake_textures, bspline_heights,
+                                               decode, plan_noise_bake, texture_files)
+from rtc_terrain.rsl_export.texture_filter import point_lookup
 from rtc_terrain.terrain_model import reference
 from rtc_terrain.terrain_model.heightmap import Heightmap
 from rtc_terrain.terrain_model.layers import BumpParams, Conditions, Layer, NoiseParams
@@ -29,7 +30,7 @@ def _scene():
     root.children = [Layer("Snow", colours=[(1.0, 1.0, 1.0)] * 4, bump=BumpParams(False), noise_seed=3,
                            conditions=Conditions(use_min_height=True, min_height=0.6, height_unit="ratio",
                                                  crossover_height=0.2, use_crossover_noise=True,
-                                                 crossover_noise=NoiseParams(0.1, 0.6, 5, 0.5)))]
+                                                 crossover_noise=NoiseParams(0.1, 0.6, 8, 0.5)))]
     return Scene(name="bake", root=root, terrain=TerrainSpec(path="x.raw", cell_size_m=3.0),
                  camera=CameraSpec(x_m=0.0, y_m=-60.0, height_above_terrain_m=30.0, pitch_deg=-20.0),
                  image=ImageSpec(width=64, height=40, samples=4))
@@ -100,9 +101,13 @@ def test_textures_hold_the_reference_coarse_octaves_on_the_surface():
         low = dataclasses.replace(e.tp, frequencies=e.tp.frequencies[:e.split],
                                   amplitudes=e.tp.amplitudes[:e.split])
         want = reference.turbulence(pts, low).astype(np.float64)
-        got = textures[e.texture][..., e.channel].astype(np.float64) / 65535 * e.scale
-        assert np.max(np.abs(got - want)) <= e.scale / 65535 + 1e-6, (e.layer, e.slot)
+        texels = decode(textures[e.texture][..., e.channel], e.scale)
+        # Aqsis's lookup at the texel centres (texture_filter) gives T_low back, to a code
+        got = point_lookup(texels)
+        assert np.max(np.abs(got - want)) <= 2 * e.scale * (1 + 2 * MARGIN) / 65535 + 1e-6, \
+            (e.layer, e.slot)
         assert want.std() > 0
+        assert np.max(np.abs(texels - want)) > 10 * e.scale / 65535     # presharpened
 
 
 def test_baked_export_reads_its_textures(tmp_path):
