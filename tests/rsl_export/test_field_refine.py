@@ -38,12 +38,15 @@ def test_refine_factor_keeps_textures_bounded():
 
 
 def test_export_writes_the_refined_fields(tmp_path):
-    """Mountains (flow and deposition layers): the texture is 4 texels a cell and the shader's
-    RTC_FIELD_* defines name that grid."""
+    """Mountains (flow and deposition layers): the texture is 4 texels a cell, presharpened
+    (Aqsis's point lookup at its texel centres gives the refined samples back, where the raw
+    samples would come back blurred), and the shader's RTC_FIELD_* defines name that grid."""
     import pathlib
 
     from rtc_terrain.rsl_export.export import export_scene
     from rtc_terrain.rsl_export.modules import field_texture_files
+    from rtc_terrain.rsl_export.texture_filter import point_lookup
+    from rtc_terrain.terrain_model.terrain_fields import compute_fields
     from rtc_terrain.terrain_model.scene_io import load_scene
     from rtc_terrain.terrain_model.terrain import load_terrain
     oiio = pytest.importorskip("OpenImageIO")
@@ -60,5 +63,10 @@ def test_export_writes_the_refined_fields(tmp_path):
                                                             (hm.cols - 1) * k + 1)
     finally:
         spec.close()
+    texels = oiio.ImageBuf(str(tmp_path / "out" / field_texture_files("flow")[0])).get_pixels(
+        oiio.FLOAT)[..., 0]
+    want = FR.refine_values(compute_fields(hm, ("flow",))["flow"], k)
+    np.testing.assert_allclose(point_lookup(texels), want, atol=1e-4)
+    assert np.max(np.abs(point_lookup(want) - want)) > 0.1      # unsharpened it would blur
     setting = (tmp_path / "out" / "setting.h").read_text()
     assert f"#define RTC_FIELD_COLS {(hm.cols - 1) * k + 1}" in setting
