@@ -33,13 +33,13 @@ from .displacement import (HEIGHTS_SL, HEIGHTS_TIFF, displaced_terrain, heights_
                            write_heights_tiff)
 from .effects import effect_files, render_effect_shaders
 from .field_refine import refine_factor, refine_values, refined_grid
-from .texture_filter import presharpen
 from .effects import bake_cloud_texture, cloud_texture_files, cloud_textures, render_cloud_shaders
 from .modules import (AOV_LINEAR, MODULE_FILES, aov_mask_names, comment_text,
                       field_texture_files, layer_symbols, shader_parameters)
 from .rib_writer import (DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE, RIB_FILE,
                          SHADING_INTERPOLATIONS, write_rib)
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
+from .texture_filter import presharpen
 from .noise_bake import (NOISE_MODES, RESOLUTION_RANGE, bake_resolution, bake_textures,
                          plan_noise_bake, texture_files)
 from .world import SKY_FILE, SKY_TEXTURE, SKY_TIFF, sky_imager_sl, write_sky_tiff, write_texture_tiff
@@ -130,7 +130,7 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
         with open(folder / HEIGHTS_SL, "w", encoding="ascii", newline="\n") as fh:
             fh.write(heights_shader(comment_text(scene.name), version))
     k = refine_factor(plan.field_grid) if plan.fields and plan.field_grid is not None else 1
-    if k > 1:                      # Aqsis's texture filter blurs by a texel: refine the fields
+    if k > 1:                      # k texels a cell: the shader's bilinear is the samples'
         plan = dataclasses.replace(plan, field_grid=refined_grid(plan.field_grid, k))
     write_shader_modules(folder, plan, scene_name=scene.name, version=version, bake=bake)
     for name, values in (compute_fields(heightmap, plan.fields).items() if plan.fields else ()):

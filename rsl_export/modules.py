@@ -438,7 +438,8 @@ def _turbulence_h(feat, head) -> str:
                 "{",
                 "    float ss = (xcomp(Pt) - RTC_MAP_X0) / RTC_MAP_WIDTH;",
                 "    float tt = (RTC_MAP_Y1 - ycomp(Pt)) / RTC_MAP_HEIGHT;",
-                f"    float low = scale * ({1 + 2 * NOISE_MARGIN:g} * float texture(map[channel], ss, tt) - {NOISE_MARGIN:g});",
+                f"    float low = scale * ({1 + 2 * NOISE_MARGIN:g} * float texture(map[channel], ss, tt)"
+                f" - {NOISE_MARGIN:g});",
                 "    float high = rtc_turbulence(Pt, freq, amp, octaves, persistence, offset);",
                 "    return low + high;",
                 "}",

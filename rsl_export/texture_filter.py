@@ -7,7 +7,7 @@ its covariance is the lookup's footprint plus a reconstruction variance of
 normalised. A point lookup (a zero-area quad, as ``rtc_field`` makes) at a texel
 centre of level 0 therefore returns (t₀ + w·Σ four neighbours) / (1 + 4w),
 w = :data:`NEIGHBOUR_WEIGHT` ≈ 0.090 (the diagonals lie beyond the cut-off): a
-narrow peak of a field comes back about a tenth of its height difference lower.
+one-texel peak of a field comes back a quarter of its height above the neighbours lower.
 
 :func:`presharpen` solves that five-point system for the texel values (edges
 clamped, as ``MakeTexture "clamp"``), so that Aqsis's lookups at the texel centres
@@ -46,7 +46,6 @@ def _weight(distance_sq: float) -> float:
 
 #: Weight of each of the four edge neighbours against the centre's 1 (diagonals: 0).
 NEIGHBOUR_WEIGHT = _weight(1.0)
-assert _weight(2.0) == 0.0 and _weight(0.0) == 1.0
 
 
 def _neighbour_sum(t: np.ndarray) -> np.ndarray:

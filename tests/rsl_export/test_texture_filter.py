@@ -20,6 +20,7 @@ def test_neighbour_weight_is_aqsis_table_value():
     want = (1 - t) * math.exp(-i * step) + t * math.exp(-(i + 1) * step)
     assert TF.NEIGHBOUR_WEIGHT == pytest.approx(want, rel=1e-12)
     assert 0.0895 < TF.NEIGHBOUR_WEIGHT < 0.0905 and TF.NEIGHBOUR_WEIGHT != math.exp(-q)
+    assert TF._weight(0.0) == 1.0 and TF._weight(2.0) == 0.0      # diagonals beyond the cut-off
 
 
 def test_point_lookup_blurs_a_peak_and_keeps_a_constant():
