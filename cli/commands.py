@@ -199,7 +199,7 @@ def _export_rsl_arguments(p) -> None:
     p.add_argument("--shading-interpolation", choices=SHADING_INTERPOLATIONS, default=None,
                    help="the picture's RenderMan ShadingInterpolation: smooth (default) "
                         "between the shaded micropolygon vertices, or constant: one value a "
-                        "micropolygon, point samples of the shader as Cycles takes them")
+                        "micropolygon, the shader's at its centre")
     p.add_argument("--noise-resolution", type=positive_int, default=None, metavar="N",
                    help="texels of the baked noise along the map's longer side (256..4096; "
                         "default 4 a pixel of the image, at most 2048)")
@@ -207,7 +207,7 @@ def _export_rsl_arguments(p) -> None:
                    help="the settings at which the layers' edges agree closest with Cycles' "
                         "(" + ", ".join(f"--{k.replace('_', '-')} {v}"
                                         for k, v in MATCHING_CYCLES.items())
-                        + "; about 10x Aqsis's time); an option given as well wins")
+                        + "; about 2-5x Aqsis's time); an option given as well wins")
     p.add_argument("--render", action="store_true",
                    help="then compile every shader with aqsl and render terrain.tiff with "
                         "aqsis (Aqsis 1.8: PATH, or RTC_AQSIS=prefix)")

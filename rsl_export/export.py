@@ -198,10 +198,10 @@ def _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_r
 
 
 #: The export's settings at which the layers' masks agree closest with Cycles' (``rtc
-#: export-rsl --match-cycles``): every micropolygon point-sampled a thirtieth of a pixel
-#: apart and the noise baked at 2048 texels, for about 10x Aqsis's time
-#: (docs/aqsis.md "Matching Cycles' masks").
-MATCHING_CYCLES = {"shading_rate": 0.03, "shading_interpolation": "constant",
+#: export-rsl --match-cycles``): micropolygons a tenth of a pixel and the noise baked at 2048
+#: texels, for about 2-5x Aqsis's time (docs/aqsis.md "Matching Cycles' masks"; finer
+#: shading or constant interpolation measured no closer once the AOVs are centred).
+MATCHING_CYCLES = {"shading_rate": 0.1, "shading_interpolation": "smooth",
                    "noise_resolution": 2048}
 
 
@@ -250,9 +250,9 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         1.6× Aqsis's time.
     shading_interpolation : "smooth" or "constant"
         The picture's ``ShadingInterpolation``: "smooth" (default) interpolates between the
-        shaded micropolygon vertices, "constant" takes one value a micropolygon (point samples
-        of the shader, as Cycles); with ShadingRate 0.03 the layers' masks agree with Cycles'
-        closer (docs/aqsis.md "Matching Cycles' masks").
+        shaded micropolygon vertices, "constant" takes one value a micropolygon (the shader's
+        at its centre); the layers' masks agree with Cycles' as closely either way from
+        ShadingRate 0.1 down (docs/aqsis.md "Matching Cycles' masks").
     noise_resolution : int, optional
         Texels of the baked noise along the map's longer side (256..4096); default
         ``bake_resolution`` (4 a pixel of the image's longer side, 256..2048). Finer bakes

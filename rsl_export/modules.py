@@ -39,7 +39,7 @@ from .numbers import format_float, format_int
 
 __all__ = ["SHADER_NAME", "MODULE_FILES", "ShaderParameter", "LayerSymbols", "layer_symbols",
            "field_texture_files",
-           "AOV_MASK_PREFIX", "AOV_LINEAR", "aov_mask_names",
+           "AOV_MASK_PREFIX", "AOV_LINEAR", "CONSTANT_SHADING", "CENTRE_FUNCTIONS", "aov_mask_names",
            "shader_parameters", "render_modules", "comment_text"]
 
 #: The surface shader's name (its file is ``terrain_shader.sl``, compiled ``terrain_shader.slx``).
@@ -133,6 +133,32 @@ def shader_parameters(plan: ScenePlan, symbols=None) -> list[ShaderParameter]:
 #: layer's effective mask (its coverage after its ancestors') and the linear unlit-by-haze colour.
 AOV_MASK_PREFIX = "out_eff_"
 AOV_LINEAR = "out_linear"
+
+
+#: The shader's uniform float parameter the RIB sets to 1 under ``ShadingInterpolation
+#: "constant"``: Ci is then moved to the micropolygon's centre as the AOVs always are.
+CONSTANT_SHADING = "constant_shading"
+
+#: Aqsis 1.8 stores an output variable (an AOV) -- and Ci under constant interpolation -- from
+#: a micropolygon's first grid vertex, its lowest (u, v) corner (``micropolygon.cpp``,
+#: ``bucketprocessor.cpp`` StoreExtraData), half a micropolygon off the samples it covers.
+#: These give the mean of a value over the micropolygon's four corners from the grid's
+#: differences; Du(u) rescales them (Aqsis takes forward differences at half weight under
+#: constant interpolation, centred ones under smooth: ``math/derivatives.h``). Centred
+#: differences can overshoot a step, so the results are clamped: masks to 0..1, colours to
+#: >= 0.
+CENTRE_FUNCTIONS = [
+    f"{kind} rtc_centre_{name}({kind} x)\n"
+    "{\n"
+    "    float ku = du / max(Du(u), 1e-12);\n"
+    "    float kv = dv / max(Dv(v), 1e-12);\n"
+    f"    {kind} xv = Dv(x) * kv;\n"
+    f"    {kind} y = x + 0.5 * (Du(x) * ku + xv) + 0.25 * Du(xv) * ku;\n"
+    f"    return {clamp};\n"
+    "}\n"
+    for kind, name, clamp in (
+        ("float", "mask", "clamp(y, 0, 1)"),
+        ("color", "colour", "color(max(comp(y, 0), 0), max(comp(y, 1), 0), max(comp(y, 2), 0))"))]
 
 
 def aov_mask_names(symbols) -> list:
@@ -667,8 +693,10 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
                   " * colour; result = mix(result, lit_L, M_eff) with M_eff = M_L times its ancestors'",
                   " * masks (spec 4.4). Parameters: each layer's Ka, Kd and the colours it mixes, with",
                   " * the setting.h values as defaults (the RIB passes the same values). */",
+                  *CENTRE_FUNCTIONS,
                   f"surface {SHADER_NAME}("]
     decls = [f"    {p.type} {p.name} = {p.rsl_default()}" for p in params]
+    decls.append(f"    float {CONSTANT_SHADING} = 0")
     decls += [f"    output varying float {name} = 0" for name in aov_mask_names(symbols)]
     decls.append(f"    output varying color {AOV_LINEAR} = 0")
     out.append(";\n".join(decls))
@@ -733,7 +761,17 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
         else:
             out.append(f"    result = mix(result, {lit}, {eff[lp.index]});")
             out.append(f"    {AOV_MASK_PREFIX}{i} = {eff[lp.index]};")
-    out += ["", "    Oi = Os;", "    Ci = Oi * result;", f"    {AOV_LINEAR} = result;", "}", ""]
+    out += ["", "    Oi = Os;", "    Ci = Oi * result;",
+            "    /* Aqsis keeps these from a micropolygon's first vertex: moved to its centre */",
+            f"    if ({CONSTANT_SHADING} != 0) {{",
+            "        Ci = rtc_centre_colour(Ci);",
+            "    }",
+            f"    {AOV_LINEAR} = rtc_centre_colour(result);"]
+    for lp, sym in zip(plan.layers, symbols):
+        if eff.get(lp.index) is not None:
+            name = f"{AOV_MASK_PREFIX}{sym.ident}"
+            out.append(f"    {name} = rtc_centre_mask({name});")
+    out += ["}", ""]
     return "\n".join(out)
 
 

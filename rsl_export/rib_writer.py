@@ -48,7 +48,7 @@ from ..terrain_model.terrain import sun_direction
 from .displacement import HEIGHTS_TEXTURE, HEIGHTS_TIFF
 from .effects import ambient_for_sky, atmosphere_request, water_polygon
 from .effects import cloud_make_texture_requests, cloud_textures, sun_light_request
-from .modules import AOV_LINEAR, SHADER_NAME, ShaderParameter, comment_text
+from .modules import AOV_LINEAR, CONSTANT_SHADING, SHADER_NAME, ShaderParameter, comment_text
 from .numbers import format_float, format_float_array, format_int
 from .world import (SHADOW_DEPTH, SHADOW_MAP, SHADOW_RESOLUTION, make_texture_request, sky_request,
                     sun_view)
@@ -557,8 +557,8 @@ def casts_shadows(scene: Scene) -> bool:
 #: The picture's ShadingRate unless the export is told otherwise (RenderMan's usual 1).
 DEFAULT_SHADING_RATE = 1.0
 #: RenderMan's ShadingInterpolation: "smooth" (Gouraud between the shaded micropolygon
-#: vertices, the default) or "constant" (one value a micropolygon: point samples of the shader,
-#: as Cycles takes them; measured closer to Cycles' layer masks at ShadingRate <= 0.1).
+#: vertices, the default) or "constant" (one value a micropolygon, which the terrain shader
+#: moves to the micropolygon's centre: ``modules.CONSTANT_SHADING``).
 SHADING_INTERPOLATIONS = ("smooth", "constant")
 DEFAULT_SHADING_INTERPOLATION = "smooth"
 
@@ -684,9 +684,9 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     w(f"  Format {format_int(im.width)} {format_int(im.height)} 1\n")
     w(f"  # image samples {format_int(im.samples)} -> ceil(sqrt) per axis\n")
     w(f"  PixelSamples {ps} {ps}\n")
-    w("  # Cycles' pixel filter is Blackman-Harris 1.5 px; of RenderMan's filters Gaussian 2x2\n")
-    w("  # came closest to it (measured, docs/aqsis.md)\n")
-    w("  PixelFilter \"gaussian\" 2 2\n")
+    w("  # Cycles' pixel filter is Blackman-Harris 1.5 px (sigma 0.42 px); of Aqsis's filters\n")
+    w("  # Mitchell 2x2 (its central lobe, sigma 0.42 px) comes closest to it (docs/aqsis.md)\n")
+    w("  PixelFilter \"mitchell\" 2 2\n")
     w(f"  ShadingRate {format_float(shading_rate)}\n")
     w(f"  ShadingInterpolation {rib_string(shading_interpolation)}\n")
     w("  # no gain or gamma here: the rtc_sky imager writes the sRGB transfer function exactly\n")
@@ -732,9 +732,12 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
         w("  " + line + "\n")
     w("    AttributeBegin\n")
     w("      Attribute \"identifier\" \"string name\" [\"terrain\"]\n")
+    surface = [_shader_parameter(p) for p in parameters]
+    if shading_interpolation == "constant":     # Ci to the micropolygon's centre (modules)
+        surface.append(f"{rib_string('float ' + CONSTANT_SHADING)} [1]")
     w(f"      Surface {rib_string(shader)}\n")
-    for p in parameters:
-        w(f"        {_shader_parameter(p)}\n")
+    for line in surface:
+        w(f"        {line}\n")
     if displaced is not None:
         w(f"      # a coarse patch mesh (every {displaced.step}th sample) displaced to the full "
           "surface by the height texture\n")
@@ -760,8 +763,8 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
         w("    AttributeBegin\n")
         w("      Attribute \"identifier\" \"string name\" [\"terrain (near)\"]\n")
         w(f"      Surface {rib_string(shader)}\n")
-        for p in parameters:
-            w(f"        {_shader_parameter(p)}\n")
+        for line in surface:
+            w(f"        {line}\n")
         w("      Basis \"b-spline\" 1 \"b-spline\" 1\n")
         fine = write_fine_windows(w, heightmap, near, cull=view, indent="      ")
         stats.single_patches += fine.single_patches

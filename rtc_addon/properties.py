@@ -685,16 +685,15 @@ class RTC_SceneSettings(PropertyGroup):
                                        description="RenderMan ShadingRate of the picture (pixels "
                                                    "a micropolygon covers): 1 is RenderMan's "
                                                    "usual, 0.25 agrees closer with Cycles at about "
-                                                   "1.6x Aqsis's time; 0.03 with Constant "
-                                                   "interpolation and Noise Texels 2048 "
+                                                   "1.6x Aqsis's time; 0.1 with Noise Texels 2048 "
                                                    "matches Cycles' layer edges closest")
     export_shading_interpolation: EnumProperty(
         name="Interpolation", default="smooth",
         description="RenderMan ShadingInterpolation of the picture",
         items=[("smooth", "Smooth", "Interpolate between the shaded micropolygon vertices "
                 "(RenderMan's usual)"),
-               ("constant", "Constant", "One value a micropolygon: point samples of the shader, "
-                "as Cycles takes them (with Shading Rate 0.03 the layers match Cycles')")])
+               ("constant", "Constant", "One value a micropolygon, the shader's at its centre "
+                "(blocky at Shading Rate 1; no closer to Cycles than Smooth at 0.1 or finer)")])
     export_noise_resolution: IntProperty(
         name="Noise Texels", default=0, min=0, max=4096,
         description="Texels of the baked noise along the map's longer side, 256..4096 "

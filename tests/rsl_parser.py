@@ -1809,6 +1809,10 @@ class Evaluator:
                         "Cs": _t(np.ones(shape + (3,), _F32)),
                         "Ci": _t(np.zeros(shape + (3,), _F32)), "Oi": _t(np.zeros(shape + (3,), _F32)),
                         "PI": _f(np.pi)}
+        # point shading: a micropolygon of no size (du = dv = 0), so Du()/Dv() are 0, as
+        # Aqsis returns them where du is 0 (``derivU``'s undefined value)
+        for name in ("u", "v", "du", "dv"):
+            self.globals[name] = _f(np.zeros(shape, _F32))
         env = [dict()]
         for name, p in self.checked.parameters.items():
             value = self.parameters.get(name, p.value)
@@ -2019,6 +2023,11 @@ class Evaluator:
             return _f((d[0] * _F32(np.pi / 180.0)).astype(_F32))
         if name in ("xcomp", "ycomp", "zcomp"):
             return _f(d[0][..., "xyz".index(name[0])])
+        if name == "comp":
+            index = np.asarray(d[1])
+            if index.ndim or not 0 <= int(index) <= 2:
+                raise RSLError("evaluator: comp() needs a constant index 0..2")
+            return _f(d[0][..., int(index)])
         if name == "length":
             return _f(np.sqrt(np.sum(d[0] * d[0], axis=-1)).astype(_F32))
         if name == "normalize":
@@ -2041,6 +2050,8 @@ class Evaluator:
                 cos = np.maximum(np.sum(n * direction, axis=-1, keepdims=True), 0).astype(_F32)
                 total = (total + colour * cos).astype(_F32)
             return _t(total)
+        if name in ("Du", "Dv"):                 # du = dv = 0 (see shade)
+            return Val(args[0].kind, np.zeros(np.shape(d[0]), _F32))
         if name == "calculatenormal":
             p = d[0].astype(np.float64)
             if p.ndim < 3:

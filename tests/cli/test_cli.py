@@ -131,8 +131,9 @@ def test_match_cycles_sets_the_export_quality_and_an_explicit_option_wins():
     assert options() == {"shading_rate": 1.0, "shading_interpolation": "smooth",
                          "noise_resolution": None}
     assert options("--match-cycles") == MATCHING_CYCLES
-    assert options("--match-cycles", "--shading-rate", "0.1") == {**MATCHING_CYCLES,
-                                                                  "shading_rate": 0.1}
+    assert MATCHING_CYCLES["shading_rate"] != 0.5
+    assert options("--match-cycles", "--shading-rate", "0.5") == {**MATCHING_CYCLES,
+                                                                  "shading_rate": 0.5}
     assert options("--noise-resolution", "1024")["noise_resolution"] == 1024
 
 

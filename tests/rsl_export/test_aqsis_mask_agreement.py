@@ -1,12 +1,11 @@
 """The layers' masks in the real Aqsis against Cycles', at RenderMan's usual shading and at the
-shading of the export's setting for matching Cycles (``--match-cycles``: ShadingRate 0.03,
-constant interpolation).
+export's setting for matching Cycles (``--match-cycles``: ShadingRate 0.1, the noise baked).
 
 The default scene at 160×100: Cycles (64 spp, shader AOVs) and Aqsis (``Display "+…"`` of the
-shader's mask outputs) from the same camera; IoU of mask > 0.5 over the terrain's pixels. The
-difference is along the layers' edges (REYES shades micropolygon vertices about a pixel apart
-at ShadingRate 1; docs/aqsis.md "Coverage IoU"). Needs Aqsis and the bpy module; skips with how
-to get them.
+shader's mask outputs, moved to their micropolygons' centres: docs/aqsis.md "Aqsis 1.8.4
+traps") from the same camera; IoU of mask > 0.5 over the terrain's pixels. The difference is
+along the layers' edges, where a pixel's mask is the band's share of the ground it covers.
+Needs Aqsis and the bpy module; skips with how to get them.
 """
 
 from __future__ import annotations
@@ -31,12 +30,13 @@ TOOLS = aqsis.find_aqsis()
 pytestmark = [pytest.mark.render,
               pytest.mark.skipif(TOOLS is None, reason=f"Aqsis is not installed: {aqsis.HOW_TO_GET}")]
 
-#: Each layer's IoU with the matching setting at 160×100 (measured 0.968–0.983; at 320×200
-#: 0.982–0.991, where edge pixels are half the share).
-MIN_IOU_MATCHED = 0.96
-#: ... and its mismatch (1 − IoU) at most this share of the one at ShadingRate 1, smooth
-#: (measured 0.18–0.26).
-MAX_MISMATCH_RATIO = 0.4
+#: Each layer's IoU at ShadingRate 1 (RenderMan's usual; measured 0.927–0.961, and 0.838–0.881
+#: before the AOVs were moved to their micropolygons' centres) ...
+MIN_IOU_USUAL = 0.91
+#: ... and with the matching setting (measured 0.976–0.988 at 160×100, 0.968–0.983 with the old
+#: ShadingRate 0.03 constant and uncentred AOVs; higher at 320×200,
+#: where edge pixels are half the share).
+MIN_IOU_MATCHED = 0.965
 
 
 def test_the_matching_setting_brings_aqsis_masks_to_cycles(tmp_path):
@@ -49,7 +49,7 @@ def test_the_matching_setting_brings_aqsis_masks_to_cycles(tmp_path):
     # bench_aqsis measures the whole setting
     _, matched, _, _, out = B.aqsis_render(scene, tmp_path,
                                            **{**MATCHING_CYCLES, "noise_resolution": None})
-    assert 'ShadingInterpolation "constant"' in (out / "terrain.rib").read_text()
+    assert f'ShadingRate {MATCHING_CYCLES["shading_rate"]:g}\n' in (out / "terrain.rib").read_text()
     terrain = cmasks[0] > 0.5
     assert terrain.mean() > 0.5
     report = {}
@@ -61,8 +61,8 @@ def test_the_matching_setting_brings_aqsis_masks_to_cycles(tmp_path):
         iou_usual = B.iou(usual[lp.index], c, terrain)[0]
         iou_matched = B.iou(matched[lp.index], c, terrain)[0]
         report[lp.name] = (round(iou_usual, 3), round(iou_matched, 3))
-        assert iou_matched >= MIN_IOU_MATCHED, f"{lp.name}: IoU {iou_matched:.3f}"
-        assert 1 - iou_matched <= MAX_MISMATCH_RATIO * (1 - iou_usual), \
+        assert iou_usual >= MIN_IOU_USUAL, f"{lp.name}: IoU {iou_usual:.3f} at ShadingRate 1"
+        assert iou_matched >= max(MIN_IOU_MATCHED, iou_usual), \
             f"{lp.name}: IoU {iou_usual:.3f} at ShadingRate 1, {iou_matched:.3f} matched"
-    print("Aqsis vs Cycles, IoU (ShadingRate 1 smooth, 0.03 constant):", report)
+    print("Aqsis vs Cycles, IoU (ShadingRate 1, matched):", report)
     assert len(report) == 3

@@ -27,8 +27,8 @@ import rsl_parser as rp
 from hard_cases import CASES, point_fields
 
 from rtc_terrain.rsl_export import EXPORT_FILES, export_scene
-from rtc_terrain.rsl_export.modules import (AOV_LINEAR, AOV_MASK_PREFIX, field_texture_files,
-                                            layer_symbols)
+from rtc_terrain.rsl_export.modules import (AOV_LINEAR, AOV_MASK_PREFIX, CONSTANT_SHADING,
+                                            field_texture_files, layer_symbols)
 from rtc_terrain.terrain_model.layers import FIELD_QUANTITIES
 from rtc_terrain.terrain_model import reference
 from rtc_terrain.terrain_model.noise import noise3
@@ -124,7 +124,9 @@ def test_hard_case_exports_clean_rsl_and_rib(case, exports):
                 assert np.all(np.isfinite(np.asarray(v, np.float64).astype(F32))), r.name
     # the shader's parameters (Surface call) match its declarations
     surface = pic.one("Surface")
-    inputs = [n for n in checked.parameters if not n.startswith(AOV_PREFIXES)]
+    # (constant_shading is passed only under constant interpolation)
+    inputs = [n for n in checked.parameters
+              if not n.startswith(AOV_PREFIXES) and n != CONSTANT_SHADING]
     assert len(surface.params) == len(inputs)
 
 

@@ -13,8 +13,9 @@ import pytest
 import rsl_parser as rp  # noqa: E402
 
 from rtc_terrain.rsl_export import ExportError, export_scene  # noqa: E402
-from rtc_terrain.rsl_export.modules import (AOV_LINEAR, AOV_MASK_PREFIX, aov_mask_names,  # noqa: E402
-                                            layer_symbols, shader_parameters)
+from rtc_terrain.rsl_export.modules import (AOV_LINEAR, AOV_MASK_PREFIX,  # noqa: E402
+                                            CONSTANT_SHADING, aov_mask_names, layer_symbols,
+                                            shader_parameters)
 from rtc_terrain.rsl_export.rib_writer import (camera_position, camera_world_matrix,  # noqa: E402
                                                pixel_samples, renderman_fov, rib_string,
                                                write_rib)
@@ -121,7 +122,9 @@ def test_surface_parameters_match_the_shader_declarations(tmp_path):
     surface = doc.one("Surface")
     outputs = [n for n in shader.parameters if n.startswith((AOV_MASK_PREFIX, AOV_LINEAR))]
     assert outputs == aov_mask_names(layer_symbols(plan_for(scene, hm))) + [AOV_LINEAR]
-    assert len(surface.params) == len(shader.parameters) - len(outputs)   # outputs are not passed
+    # outputs are not passed, nor constant_shading under the default smooth interpolation
+    assert CONSTANT_SHADING in shader.parameters and f"float {CONSTANT_SHADING}" not in surface.params
+    assert len(surface.params) == len(shader.parameters) - len(outputs) - 1
     for key, values in surface.params.items():
         type_, name = key.split()
         declared = shader.parameters[name]
@@ -507,9 +510,14 @@ def test_shading_interpolation_is_the_users(tmp_path):
 
     _, doc, _ = export(tmp_path, scene_with(camera=WHOLE_MAP))
     assert doc.one("ShadingInterpolation").args == ["smooth"]
+    assert f"float {CONSTANT_SHADING}" not in doc.one("Surface").params
     _, doc, _ = export(tmp_path, scene_with(camera=WHOLE_MAP), name="c",
                        shading_interpolation="constant")
     assert doc.one("ShadingInterpolation").args == ["constant"]
+    # under constant interpolation the shader centres Ci too (modules.CONSTANT_SHADING)
+    surfaces = [r for r in doc.requests if r.name == "Surface" and r.args == ["terrain_shader"]]
+    assert surfaces and all(np.array_equal(r.params[f"float {CONSTANT_SHADING}"], [1])
+                            for r in surfaces)
     for bad in ("Constant", "linear", "", None):
         with pytest.raises(ExportError, match="shading interpolation") as exc:
             export(tmp_path, scene_with(camera=WHOLE_MAP), name=f"bad{bad}",

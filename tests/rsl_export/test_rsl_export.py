@@ -45,7 +45,7 @@ _F32 = np.float32
 #: The built-ins the exported modules may call (each is in rsl_parser.BUILTINS too).
 EXPECTED_BUILTINS = {"noise", "abs", "smoothstep", "step", "mix", "normalize", "calculatenormal",
                      "faceforward", "ambient", "diffuse", "transform", "ntransform", "acos",
-                     "degrees", "clamp", "zcomp"}
+                     "degrees", "clamp", "zcomp", "max", "comp", "Du", "Dv"}
 
 
 # --------------------------------------------------------------------------
@@ -275,7 +275,7 @@ def test_export_writes_the_modules_and_they_check(tmp_path):
         "resolve_function.h"]
     assert list(c.functions) == ["rtc_turbulence", "rtc_lit", "rtc_colour_Base", "rtc_colour_Rock",
                                  "rtc_colour_Snow", "rtc_bump", "rtc_slope_degrees", "rtc_mask_Rock",
-                                 "rtc_mask_Snow"]
+                                 "rtc_mask_Snow", "rtc_centre_mask", "rtc_centre_colour"]
     for name in MODULE_FILES:
         head = text(out, name)[:600]
         assert f"RTC Terrain {rtc_version()} " in head
@@ -588,7 +588,7 @@ def test_a_minimal_scene_emits_no_turbulence_at_all(tmp_path):
     root = Layer("Plain", colours=[(0.4, 0.4, 0.4)] * 4, bump=BumpParams(False))
     out, _, _ = export(tmp_path, make_scene(root))
     c = checked(out)
-    assert list(c.functions) == ["rtc_lit"]
+    assert list(c.functions) == ["rtc_lit", "rtc_centre_mask", "rtc_centre_colour"]
     assert c.called("noise") == 0
     assert "float rtc_turbulence" not in text(out, "turbulence.h")
 

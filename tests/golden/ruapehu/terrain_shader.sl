@@ -15,6 +15,24 @@
  * colour; result = mix(result, lit_L, M_eff) with M_eff = M_L times its ancestors'
  * masks (spec 4.4). Parameters: each layer's Ka, Kd and the colours it mixes, with
  * the setting.h values as defaults (the RIB passes the same values). */
+float rtc_centre_mask(float x)
+{
+    float ku = du / max(Du(u), 1e-12);
+    float kv = dv / max(Dv(v), 1e-12);
+    float xv = Dv(x) * kv;
+    float y = x + 0.5 * (Du(x) * ku + xv) + 0.25 * Du(xv) * ku;
+    return clamp(y, 0, 1);
+}
+
+color rtc_centre_colour(color x)
+{
+    float ku = du / max(Du(u), 1e-12);
+    float kv = dv / max(Dv(v), 1e-12);
+    color xv = Dv(x) * kv;
+    color y = x + 0.5 * (Du(x) * ku + xv) + 0.25 * Du(xv) * ku;
+    return color(max(comp(y, 0), 0), max(comp(y, 1), 0), max(comp(y, 2), 0));
+}
+
 surface terrain_shader(
     float Ka_Base = L0_KA;
     float Kd_Base = L0_KD;
@@ -34,6 +52,7 @@ surface terrain_shader(
     color c2_Snow = L2_C2;
     color c3_Snow = L2_C3;
     color c4_Snow = L2_C4;
+    float constant_shading = 0;
     output varying float out_eff_Base = 0;
     output varying float out_eff_Rock = 0;
     output varying float out_eff_Snow = 0;
@@ -67,5 +86,11 @@ surface terrain_shader(
 
     Oi = Os;
     Ci = Oi * result;
-    out_linear = result;
+    /* Aqsis keeps these from a micropolygon's first vertex: moved to its centre */
+    if (constant_shading != 0) {
+        Ci = rtc_centre_colour(Ci);
+    }
+    out_linear = rtc_centre_colour(result);
+    out_eff_Rock = rtc_centre_mask(out_eff_Rock);
+    out_eff_Snow = rtc_centre_mask(out_eff_Snow);
 }
