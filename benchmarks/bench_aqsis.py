@@ -203,7 +203,8 @@ def agreement(presets, res, work_root):
                "cycles_128spp_s": c128_s}
         rows.append(row)
         worst = min([v["iou"] for v in ious.values() if v["iou"] is not None] or [1.0])
-        soft = min([v["soft_iou"] for v in ious.values() if v["soft_iou"] is not None] or [1.0])
+        soft = min([v["soft_iou"] for v in ious.values()                # layers in view only
+                    if v["iou"] is not None and v["soft_iou"] is not None] or [1.0])
         print(f"{name}: mean|d| all {row['mean_abs_all_16spp']:.4f} (vs 128 spp "
               f"{row['mean_abs_all_128spp']:.4f}), min IoU {worst:.3f} (soft {soft:.3f}), "
               f"aqsis {a_s:.1f} s, "

@@ -199,7 +199,7 @@ def _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_r
 
 #: The export's settings at which the layers' masks agree closest with Cycles' (``rtc
 #: export-rsl --match-cycles``): micropolygons a tenth of a pixel and the noise baked at 2048
-#: texels, for about 2-5x Aqsis's time (docs/aqsis.md "Matching Cycles' masks"; finer
+#: texels, for about 2-3x Aqsis's time (docs/aqsis.md "Matching Cycles' masks"; finer
 #: shading or constant interpolation measured no closer once the AOVs are centred).
 MATCHING_CYCLES = {"shading_rate": 0.1, "shading_interpolation": "smooth",
                    "noise_resolution": 2048}

@@ -326,7 +326,7 @@ class RTC_OT_predict_quality(bpy.types.Operator):
 
 class RTC_OT_export_match_cycles(bpy.types.Operator):
     """Set Shading Rate, Interpolation and Noise Texels to where Aqsis's layer edges agree
-    closest with Cycles' (about 2-5x Aqsis's time)"""
+    closest with Cycles' (about 2-3x Aqsis's time)"""
 
     bl_idname = "rtc.export_match_cycles"
     bl_label = "Match Cycles"
