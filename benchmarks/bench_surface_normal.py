@@ -1,4 +1,4 @@
-"""The layers' smooth normal from the B-spline surface instead of the mesh: what it fixes, what it costs.
+"""The layers' normal and point from the B-spline surface, not the mesh: what it fixes and costs.
 
     .venv/bin/python benchmarks/bench_surface_normal.py                   # every preset, ~20 min
     .venv/bin/python benchmarks/bench_surface_normal.py --presets default antarctica
@@ -6,16 +6,17 @@
 Where a layer has a slope or aspect limit, the Cycles material reads the normal of the
 terrain's B-spline surface (``plan.surface_grid``: its control points as an image,
 *Cubic*, differentiated; ``material.surface_normal``) instead of the subdivided mesh's
-interpolated vertex normal. Per preset at 320×200, the scene's camera:
+interpolated vertex normal, at the surface's point along the ray rather than the facet's
+hit point (``material.surface_point``). Per preset at 320×200, the scene's camera:
 
-1. **Masks.** Every layer's effective mask (Shader AOV ``rtc_eff_<i>``, 64 spp, seed 0) with
-   the mesh normal and with the surface normal at the scene's ``subdivision_render``,
-   against a reference with the mesh normal at two subdivision levels more (16× the
-   triangles, where the interpolated normal approaches the surface's): IoU of mask > 0.5
-   over terrain pixels, the worst layer in view.
+1. **Masks.** Every layer's effective mask (Shader AOV ``rtc_eff_<i>``, 64 spp, seed 0) at
+   the scene's ``subdivision_render`` with the mesh normal, with the surface normal at the
+   facet's hit point and with the shipped material (surface normal at the surface's point),
+   against the shipped material at two subdivision levels more (16× the triangles): IoU of
+   mask > 0.5 over terrain pixels.
 2. **Time.** ``_render.Session`` (CPU seconds of the render alone, persistent data, an untimed
-   warm-up after each material switch): the shipped material and the same plan with the
-   mesh normal, 16 spp, no AOVs, rendered in turn ``--repeats`` times, the fastest kept.
+   warm-up after each material switch): the three materials, 16 spp, no AOVs, rendered in
+   turn ``--repeats`` times, the fastest kept.
 
 Writes ``docs/benchmarks/surface_normal.md`` and ``.json``.
 """
@@ -50,6 +51,15 @@ def mesh_normal_builder(plan, **kw):
     return build_terrain_material(dataclasses.replace(plan, surface_grid=None), **kw)
 
 
+def facet_point_builder(plan, **kw):
+    """The shipped material with the surface normal at the facet's hit point."""
+    return build_terrain_material(plan, on_surface=False, **kw)
+
+
+BUILDERS = {"mesh": mesh_normal_builder, "facet": facet_point_builder,
+            "surface": build_terrain_material}
+
+
 def _spec(base, level=None, samples=MASK_SPP):
     """``base`` at RES, ``samples`` spp, no denoising, at subdivision ``level`` (None: its own)."""
     image = dataclasses.replace(base.image, width=RES[0], height=RES[1], samples=samples,
@@ -59,44 +69,47 @@ def _spec(base, level=None, samples=MASK_SPP):
     return dataclasses.replace(base, image=image, terrain=terrain)
 
 
-def masks(spec, work: pathlib.Path, mesh_normal: bool):
-    """{layer index: effective mask (H, W)} from Cycles' AOVs (seed 0), and the plan."""
-    material = mesh_normal_builder if mesh_normal else build_terrain_material
-    _, out, _, _, plan = cycles_render(spec, spec.image.samples, work, material=material)
+def masks(spec, work: pathlib.Path, variant: str):
+    """{layer index: effective mask (H, W)} from Cycles' AOVs (seed 0) with the
+    :data:`BUILDERS` ``variant``, and the plan."""
+    _, out, _, _, plan = cycles_render(spec, spec.image.samples, work, material=BUILDERS[variant])
     return out, plan
 
 
 def study(name, work, repeats):
     base = load_scene(R.preset_path(name))
     level = base.terrain.subdivision_render
-    mesh, plan = masks(_spec(base), work, mesh_normal=True)
+    mesh, plan = masks(_spec(base), work, "mesh")
     if plan.surface_grid is None:                   # no layer reads the normal: nothing to see
         return {"preset": name, "reads_normal": False}
-    ref, _ = masks(_spec(base, level + REFERENCE_LEVELS), work, mesh_normal=True)
-    surf, _ = masks(_spec(base), work, mesh_normal=False)
+    ref, _ = masks(_spec(base, level + REFERENCE_LEVELS), work, "surface")
+    got = {"mesh_normal": mesh, "surface_normal": masks(_spec(base), work, "facet")[0],
+           "surface_point": masks(_spec(base), work, "surface")[0]}
     terrain = ref[0] > 0.5
     layers = {}
     for lp in plan.layers[1:]:
-        if lp.index in ref and any(t.quantity in ("slope", "aspect") for t in lp.mask_terms):
-            m = iou(mesh[lp.index], ref[lp.index], terrain)[0]
-            if m is not None:
-                layers[lp.name] = {"mesh_normal": m,
-                                   "surface_normal": iou(surf[lp.index], ref[lp.index], terrain)[0]}
+        if lp.index in ref and lp.mask_terms:
+            values = {k: iou(m[lp.index], ref[lp.index], terrain)[0] for k, m in got.items()}
+            if values["mesh_normal"] is not None:
+                layers[lp.name] = values
     session = R.Session(name, RES, spec=_spec(base, samples=TIME_SPP), samples=TIME_SPP)
     session.add_material("mesh", builder=mesh_normal_builder)
-    times = {"surface": [], "mesh": []}
+    session.add_material("facet", builder=facet_point_builder)
+    times = {"surface": [], "facet": [], "mesh": []}
     for _ in range(repeats):
-        for key, mat in (("surface", "shipped"), ("mesh", "mesh")):
+        for key, mat in (("surface", "shipped"), ("facet", "facet"), ("mesh", "mesh")):
             session.use(mat)
             times[key].append(session.render(key)[1])
     row = {"preset": name, "reads_normal": True, "subdivision_render": level,
            "reference_subdivision": level + REFERENCE_LEVELS, "layers": layers,
-           "surface_s": min(times["surface"]), "mesh_s": min(times["mesh"]), "times": times}
+           "surface_s": min(times["surface"]), "facet_s": min(times["facet"]),
+           "mesh_s": min(times["mesh"]), "times": times}
     row["time_ratio"] = row["surface_s"] / row["mesh_s"]
-    worst = (min(v["mesh_normal"] for v in layers.values()) if layers else None,
-             min(v["surface_normal"] for v in layers.values()) if layers else None)
-    print(f"{name}: worst IoU against subdivision {level + REFERENCE_LEVELS}: mesh normal "
-          f"{worst[0]}, surface normal {worst[1]}; time ×{row['time_ratio']:.3f}", flush=True)
+    row["facet_time_ratio"] = row["facet_s"] / row["mesh_s"]
+    worst = {k: min(v[k] for v in layers.values()) if layers else None for k in got}
+    print(f"{name}: worst IoU against subdivision {level + REFERENCE_LEVELS}: {worst}; "
+          f"time ×{row['facet_time_ratio']:.3f} (facet), ×{row['time_ratio']:.3f} (surface "
+          "point)", flush=True)
     return row
 
 
@@ -104,22 +117,27 @@ def write_report(rows, repeats):
     lines = ["# The layers' smooth normal: the B-spline surface's against the mesh's", "",
              f"Machine: {machine()}. Written by `benchmarks/bench_surface_normal.py` "
              f"({RES[0]}x{RES[1]} px, the scene's camera; rerun it to reproduce).", "",
-             "Masks: each slope/aspect layer's effective mask (Cycles AOV, "
+             "Masks: each layer's effective mask (Cycles AOV, "
              f"{MASK_SPP} spp, seed 0) at the scene's subdivision, with the mesh's interpolated "
-             "normal (before) and the B-spline surface's (now), against the mesh normal at "
+             "normal, with the B-spline surface's normal at the facet's hit point, and with the "
+             "shipped material (the surface's normal, height, fields and crossover noise at the "
+             "surface's point along the ray), against the shipped material at "
              f"{REFERENCE_LEVELS} subdivision levels more: IoU of mask > 0.5 over terrain "
              f"pixels. Time: CPU seconds of a {TIME_SPP}-spp render without AOVs, the fastest of "
-             f"{repeats} interleaved, surface normal / mesh normal.", "",
-             "| preset | subdivision (reference) | layers' IoU, mesh normal → surface normal | "
-             "time ratio |", "|---|---|---|---|"]
+             f"{repeats} interleaved, over the mesh normal's.", "",
+             "| preset | subdivision (reference) | layers' IoU: mesh normal → surface normal "
+             "→ surface point | time ratio: surface normal, surface point |",
+             "|---|---|---|---|"]
     for r in rows:
         if not r["reads_normal"]:
             lines.append(f"| {r['preset']} | – | no slope or aspect limit | – |")
             continue
-        parts = ", ".join(f"{k} {v['mesh_normal']:.3f} → {v['surface_normal']:.3f}"
+        parts = ", ".join(f"{k} {v['mesh_normal']:.3f} → {v['surface_normal']:.3f} → "
+                          f"{v['surface_point']:.3f}"
                           for k, v in r["layers"].items()) or "none in view"
         lines.append(f"| {r['preset']} | {r['subdivision_render']} "
-                     f"({r['reference_subdivision']}) | {parts} | {r['time_ratio']:.3f} |")
+                     f"({r['reference_subdivision']}) | {parts} | "
+                     f"{r['facet_time_ratio']:.3f}, {r['time_ratio']:.3f} |")
     DOCS.mkdir(parents=True, exist_ok=True)
     (DOCS / "surface_normal.md").write_text("\n".join(lines) + "\n")
     (DOCS / "surface_normal.json").write_text(json.dumps(

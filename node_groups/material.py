@@ -24,7 +24,9 @@ tagged ``rtc_generated``; layer i is the i-th layer in pre-order):
 * where a layer reads the smooth normal (slope or aspect limits; ``plan.surface_grid``),
   the B-spline surface's normal and slope (:func:`surface_normal`, nodes ``RTC Surface
   …``) replace the Terrain Inputs' mesh normal for the masks and the AOVs, so a layer's
-  edge does not move with the mesh's subdivision;
+  edge does not move with the mesh's subdivision; and they read it at the surface's point
+  along the ray (:func:`surface_point`, ``RTC Surface Hit …``: a Newton and a secant step
+  from the facet's hit point), as do the masks' height, fields and crossover noise;
 * per analysis field the plan reads (``plan.fields``), ``RTC Field <name>``: its image
   (``field_textures``) at the object position (:func:`field_lookup`), shared by every
   Resolve group that reads it (AOV ``rtc_field_<name>``);
@@ -110,8 +112,9 @@ def aov_node_name(aov: str) -> str:
 
 class _Builder:
     def __init__(self, tree, plan: ScenePlan, ambient_rgb, shading: str, aov_outputs: bool,
-                 groups: GroupRegistry):
+                 groups: GroupRegistry, on_surface: bool = True):
         self.tree = tree
+        self.on_surface = on_surface
         self.plan = plan
         self.groups = groups
         self.ambient = np.asarray(ambient_rgb, dtype=_F32).reshape(3)
@@ -150,9 +153,13 @@ class _Builder:
         feed(self.tree, target, value)
 
     def turbulence(self, lp: LayerPlan, slot: int, tp, role: str, location):
+        """Turbulence ``tp`` at the shading point: the masks' (:func:`shading_point`) for the
+        crossover noise, the mesh's hit point for colour and bump, which do not need the
+        surface's exact point (and the Bump node evaluates its input three times)."""
         g = self.groups.get(turbulence_group_name(tp.octaves), build_turbulence_group, tp.octaves)
         n = self.group_node(g, self.name(lp, role), location)
-        link(self.tree, self.inputs.outputs["Position"], n.inputs["Vector"])
+        position = self.position if slot == SLOT_CROSSOVER else self.inputs.outputs["Position"]
+        link(self.tree, position, n.inputs["Vector"])
         set_turbulence_inputs(n, tp)
         out = n.outputs["Value"]
         if tp.bias != 0.0:       # the mean of the octaves a quality cap dropped
@@ -169,7 +176,7 @@ class _Builder:
         sock = self._fields.get(name)
         if sock is None:
             k = len(self._fields)
-            sock = field_lookup(self.plan, name, self.inputs.outputs["Position"], self.node,
+            sock = field_lookup(self.plan, name, self.position, self.node,
                                 (_X_INPUTS, 500.0 + 260.0 * k))
             self._fields[name] = sock
             self.aov(f"rtc_field_{name}", sock, "VALUE")
@@ -181,10 +188,13 @@ class _Builder:
         g = self.groups.get(TERRAIN_INPUTS_GROUP, build_terrain_inputs_group)
         self.inputs = self.group_node(g, f"{PREFIX}Terrain Inputs", (_X_INPUTS, 0.0))
         ti = self.inputs.outputs
-        self.normal, self.slope = smooth_normal(self.plan, ti, self.node, (_X_INPUTS, -700.0))
-        self.aov("rtc_pos", ti["Position"], "COLOR")
+        self.position, self.height = shading_point(self.plan, ti, self.node, (_X_INPUTS, -1700.0),
+                                                   self.on_surface)
+        self.normal, self.slope = smooth_normal(self.plan, ti, self.node, (_X_INPUTS, -700.0),
+                                                self.position)
+        self.aov("rtc_pos", self.position, "COLOR")
         self.aov("rtc_nrm", self.normal, "COLOR")
-        self.aov("rtc_height", ti["Height"], "VALUE")
+        self.aov("rtc_height", self.height, "VALUE")
         self.aov("rtc_slope", self.slope, "VALUE")
 
         closures, effective = [], []
@@ -345,7 +355,7 @@ class _Builder:
             g = self.groups.get(resolve_group_name(lp.mask_terms, has_noise), build_resolve_group,
                                 lp.mask_terms, has_noise)
             res = self.group_node(g, layer_node_name(lp.index, "Resolve"), (_X_GROUP, y - 650.0))
-            given = {"Height": self.inputs.outputs["Height"], "Slope": self.slope,
+            given = {"Height": self.height, "Slope": self.slope,
                      "Normal": self.normal}
             for q, sock in given.items():
                 if q in res.inputs:
@@ -410,13 +420,25 @@ def _texel_value(make_node, name, image, grid, position, location, interpolation
     return sep.outputs[0]
 
 
-def smooth_normal(plan: ScenePlan, inputs, make_node, location):
-    """(normal, slope) sockets the layers' limits read: the B-spline surface's
-    (:func:`surface_normal`, nodes at ``location``) where ``plan.surface_grid`` is set, else the
-    Terrain Inputs group's mesh normal (``inputs``: that group node's outputs)."""
+def shading_point(plan: ScenePlan, inputs, make_node, location, on_surface: bool = True):
+    """(position, height) sockets the layers' masks read: the hit point moved onto the
+    B-spline surface (:func:`surface_point`, nodes at ``location``) where ``plan.surface_grid``
+    is set and ``on_surface``, else the Terrain Inputs group's (``inputs``: that group node's
+    outputs)."""
+    if plan.surface_grid is None or not on_surface:
+        return inputs["Position"], inputs["Height"]
+    return surface_point(plan, inputs, make_node, location)
+
+
+def smooth_normal(plan: ScenePlan, inputs, make_node, location, position=None):
+    """(normal, slope) sockets the layers' limits read: the B-spline surface's at
+    ``position`` (default: the Terrain Inputs' Position; :func:`surface_normal`, nodes at
+    ``location``) where ``plan.surface_grid`` is set, else the Terrain Inputs group's mesh
+    normal (``inputs``: that group node's outputs)."""
     if plan.surface_grid is None:
         return inputs["Normal"], inputs["Slope"]
-    return surface_normal(plan, inputs["Position"], make_node, location)
+    return surface_normal(plan, inputs["Position"] if position is None else position,
+                          make_node, location)
 
 
 def surface_step(grid) -> float:
@@ -428,6 +450,47 @@ def surface_step(grid) -> float:
     return float(min(0.25, max(1.0 / 64.0, (7.3e-8 * n) ** (1.0 / 3.0))))
 
 
+def _surface_image(plan: ScenePlan):
+    image = bpy.data.images.get(SURFACE_IMAGE)
+    grid = plan.surface_grid
+    if image is None or grid is None:
+        raise ValueError(f"the plan reads the terrain's surface normal but its image "
+                         f"{SURFACE_IMAGE!r} is missing: build the scene with "
+                         "build.build_scene (or field_textures.ensure_surface_image first)")
+    return image, grid
+
+
+def _surface_gradient(make_node, image, grid, position, location, label: str):
+    """(−∂z/∂x, −∂z/∂y, 1) of the B-spline surface below ``position`` (socket of the
+    Combine XYZ ``<label> Gradient``): taps ``<label> E|W|N|S`` of ``"RTC Surface"``,
+    *Cubic*, at x ± h, y ± h (h = :func:`surface_step` cells), central differences."""
+    x, y = location
+    step = surface_step(grid)
+    hx, hy = step * grid.cell_x_m, step * grid.cell_y_m
+    taps = {side: _texel_value(make_node, f"{label} {side}", image, grid, position,
+                               (x, y - 220.0 * k), "Cubic", offset)
+            for k, (side, offset) in enumerate((("E", (hx, 0.0)), ("W", (-hx, 0.0)),
+                                                ("N", (0.0, hy)), ("S", (0.0, -hy))))}
+    tree = position.id_data
+    grads = []
+    for name, (a, b), h in (("dz/dx", ("E", "W"), hx), ("dz/dy", ("N", "S"), hy)):
+        row = y - 200.0 * len(grads)
+        d = make_node("ShaderNodeMath", f"{label} {name}", (x + 600, row),
+                      operation="SUBTRACT")
+        link(tree, taps[a], d.inputs[0])
+        link(tree, taps[b], d.inputs[1])
+        neg = make_node("ShaderNodeMath", f"{label} -{name}", (x + 750, row),
+                        operation="MULTIPLY")
+        link(tree, d.outputs[0], neg.inputs[0])
+        neg.inputs[1].default_value = -0.5 / h
+        grads.append(neg.outputs[0])
+    comb = make_node("ShaderNodeCombineXYZ", f"{label} Gradient", (x + 900, y))
+    link(tree, grads[0], comb.inputs["X"])
+    link(tree, grads[1], comb.inputs["Y"])
+    comb.inputs["Z"].default_value = 1.0
+    return comb.outputs[0]
+
+
 def surface_normal(plan: ScenePlan, position, make_node, location):
     """The unit normal (object space) of the terrain's B-spline surface at the shading point,
     and its slope in degrees: ``RTC Surface <E|W|N|S>`` read ``"RTC Surface"`` (the control
@@ -437,42 +500,116 @@ def surface_normal(plan: ScenePlan, position, make_node, location):
     ``plan.surface_grid``); n = normalize(−∂z/∂x, −∂z/∂y, 1) from the central differences
     (``RTC Surface Normal``), slope = degrees(acos(min(|n_z|, 1))) (``RTC Surface …``).
     Returns (normal socket, slope socket)."""
-    image = bpy.data.images.get(SURFACE_IMAGE)
-    grid = plan.surface_grid
-    if image is None or grid is None:
-        raise ValueError(f"the plan reads the terrain's surface normal but its image "
-                         f"{SURFACE_IMAGE!r} is missing: build the scene with "
-                         "build.build_scene (or field_textures.ensure_surface_image first)")
+    image, grid = _surface_image(plan)
     x, y = location
-    step = surface_step(grid)
-    hx, hy = step * grid.cell_x_m, step * grid.cell_y_m
-    taps = {side: _texel_value(make_node, f"{PREFIX}Surface {side}", image, grid, position,
-                               (x, y - 220.0 * k), "Cubic", offset)
-            for k, (side, offset) in enumerate((("E", (hx, 0.0)), ("W", (-hx, 0.0)),
-                                                ("N", (0.0, hy)), ("S", (0.0, -hy))))}
+    gradient = _surface_gradient(make_node, image, grid, position, location, f"{PREFIX}Surface")
     tree = position.id_data
-    grads = []
-    for name, (a, b), h in (("dz/dx", ("E", "W"), hx), ("dz/dy", ("N", "S"), hy)):
-        row = y - 200.0 * len(grads)
-        d = make_node("ShaderNodeMath", f"{PREFIX}Surface {name}", (x + 600, row),
-                      operation="SUBTRACT")
-        link(tree, taps[a], d.inputs[0])
-        link(tree, taps[b], d.inputs[1])
-        neg = make_node("ShaderNodeMath", f"{PREFIX}Surface -{name}", (x + 750, row),
-                        operation="MULTIPLY")
-        link(tree, d.outputs[0], neg.inputs[0])
-        neg.inputs[1].default_value = -0.5 / h
-        grads.append(neg.outputs[0])
-    comb = make_node("ShaderNodeCombineXYZ", f"{PREFIX}Surface Gradient", (x + 900, y))
-    link(tree, grads[0], comb.inputs["X"])
-    link(tree, grads[1], comb.inputs["Y"])
-    comb.inputs["Z"].default_value = 1.0
     nrm = make_node("ShaderNodeVectorMath", f"{PREFIX}Surface Normal", (x + 1050, y),
                     operation="NORMALIZE")
-    link(tree, comb.outputs[0], nrm.inputs[0])
+    link(tree, gradient, nrm.inputs[0])
     slope = slope_of_normal(make_node, nrm.outputs["Vector"], (x + 1200, y),
                             prefix=f"{PREFIX}Surface ")
     return nrm.outputs["Vector"], slope
+
+
+#: The smallest I·n (cosine between the incoming direction and the mesh normal) the first
+#: step of :func:`surface_point` divides by: a ray within 0.06° of the facet, a silhouette.
+GRAZING = 1e-3
+#: :func:`surface_point`'s first secant factor is kept in 0 … this (1 when the first step is
+#: exact).
+SECANT_MAX = 4.0
+#: :func:`surface_point`'s second secant step is kept within ± this share of a cell.
+SECANT_REACH = 0.25
+
+
+def surface_point(plan: ScenePlan, inputs, make_node, location):
+    """The shading point moved along its ray onto the B-spline surface, and its height.
+
+    Cycles hits the subdivided mesh's flat facets, millimetres off the surface, and at
+    grazing angles that is centimetres along the ground. From the hit point P (object
+    space, ``inputs``: the Terrain Inputs group node's outputs) along the incoming
+    direction I (unit, towards the viewer), P(s) = P − s·I, g(s) = P(s)_z − S(P(s)) with S
+    the surface's height (``"RTC Surface"``, *Cubic*): a Newton step with the mesh's normal
+    n, s₁ = g(0)·n_z / max(I·n, :data:`GRAZING`), clamped to ± one cell (``RTC Surface Hit
+    …``), then two secant steps: s₂ = s₁·r, r = g(0)/(g(0) − g(s₁)) within 0 …
+    :data:`SECANT_MAX`, clamped again; s₃ = s₂ + g(s₂)·(s₂ − s₁)/(g(s₁) − g(s₂)), the
+    correction within ± :data:`SECANT_REACH` cells (Math Divide gives 0 for 0/0: a point
+    already on the surface stays). Three surface taps; on a rough map at 12° from a
+    subdivision-1 mesh, 99 % of the points end within 0.2 mm of the surface (the facets: 7 cm;
+    ``tests/node_groups/test_surface_normal_cycles.py``). Returns (position socket P(s₃),
+    height socket: its z, metres above the lowest sample)."""
+    image, grid = _surface_image(plan)
+    x, y = location
+    label = f"{PREFIX}Surface Hit"
+    position = inputs["Position"]
+    tree = position.id_data
+    cell = float(max(grid.cell_x_m, grid.cell_y_m))
+
+    def math(role, op, a, b, at):
+        n = make_node("ShaderNodeMath", f"{label} {role}", at, operation=op)
+        for sock, v in zip(n.inputs, (a, b)):
+            feed(tree, sock, v)
+        return n.outputs[0]
+
+    def clamp(role, value, lo, hi, at):
+        n = make_node("ShaderNodeClamp", f"{label} {role}", at)
+        link(tree, value, n.inputs["Value"])
+        n.inputs["Min"].default_value = lo
+        n.inputs["Max"].default_value = hi
+        return n.outputs[0]
+
+    def moved(role, step, at):
+        sc = make_node("ShaderNodeVectorMath", f"{label} {role} Move", at, operation="SCALE")
+        link(tree, inc.outputs["Vector"], sc.inputs[0])
+        link(tree, step, sc.inputs["Scale"])
+        p = make_node("ShaderNodeVectorMath", f"{label} {role}", (at[0] + 150, at[1]),
+                      operation="SUBTRACT")
+        link(tree, position, p.inputs[0])
+        link(tree, sc.outputs["Vector"], p.inputs[1])
+        sep = make_node("ShaderNodeSeparateXYZ", f"{label} {role} XYZ", (at[0] + 300, at[1]))
+        link(tree, p.outputs["Vector"], sep.inputs[0])
+        return p.outputs["Vector"], sep.outputs["Z"]
+
+    def gap(role, pos, z, at):
+        below = _texel_value(make_node, f"{label} {role} S", image, grid, pos, at, "Cubic")
+        return math(f"{role} Gap", "SUBTRACT", z, below, (at[0] + 600, at[1]))
+
+    geo = make_node("ShaderNodeNewGeometry", f"{label} Geometry", (x, y))
+    xf = make_node("ShaderNodeVectorTransform", f"{label} Incoming", (x + 150, y),
+                   vector_type="VECTOR", convert_from="WORLD", convert_to="OBJECT")
+    link(tree, geo.outputs["Incoming"], xf.inputs[0])
+    inc = make_node("ShaderNodeVectorMath", f"{label} Incoming Unit", (x + 300, y),
+                    operation="NORMALIZE")
+    link(tree, xf.outputs[0], inc.inputs[0])
+    cos = make_node("ShaderNodeVectorMath", f"{label} Cosine", (x + 450, y),
+                    operation="DOT_PRODUCT")
+    link(tree, inc.outputs["Vector"], cos.inputs[0])
+    link(tree, inputs["Normal"], cos.inputs[1])
+    nsep = make_node("ShaderNodeSeparateXYZ", f"{label} Normal XYZ", (x + 450, y - 150))
+    link(tree, inputs["Normal"], nsep.inputs[0])
+    sep0 = make_node("ShaderNodeSeparateXYZ", f"{label} P XYZ", (x, y - 300))
+    link(tree, position, sep0.inputs[0])
+    g0 = gap("P", position, sep0.outputs["Z"], (x, y - 450))
+    guard = math("Guard", "MAXIMUM", cos.outputs["Value"], GRAZING, (x + 600, y))
+    slope = math("Rise", "MULTIPLY", g0, nsep.outputs["Z"], (x + 750, y - 150))
+    s1 = clamp("Step 1 Clamp", math("Step 1", "DIVIDE", slope, guard, (x + 900, y)),
+               -cell, cell, (x + 1050, y))
+    p1, z1 = moved("P1", s1, (x + 1200, y))
+    g1 = gap("P1", p1, z1, (x + 1200, y - 300))
+    diff = math("Secant Gap", "SUBTRACT", g0, g1, (x + 1950, y - 300))
+    ratio = clamp("Secant Clamp", math("Secant", "DIVIDE", g0, diff, (x + 2100, y - 300)),
+                  0.0, SECANT_MAX, (x + 2250, y - 300))
+    s2 = clamp("Step 2 Clamp", math("Step 2", "MULTIPLY", s1, ratio, (x + 2400, y - 300)),
+               -cell, cell, (x + 2550, y - 300))
+    p2, z2 = moved("P2", s2, (x + 2700, y - 300))
+    g2 = gap("P2", p2, z2, (x + 2700, y - 600))
+    d21 = math("Secant 2 Gap", "SUBTRACT", g1, g2, (x + 3300, y - 600))
+    run = math("Secant 2 Run", "SUBTRACT", s2, s1, (x + 3300, y - 750))
+    rate = math("Secant 2 Rate", "DIVIDE", run, d21, (x + 3450, y - 600))
+    step = clamp("Secant 2 Clamp", math("Secant 2 Step", "MULTIPLY", g2, rate, (x + 3600, y - 600)),
+                 -SECANT_REACH * cell, SECANT_REACH * cell, (x + 3750, y - 600))
+    s3 = math("Step 3", "ADD", s2, step, (x + 3900, y - 600))
+    return moved("Position", s3, (x + 4050, y - 600))
 
 
 # ---------------------------------------------------------------------------
@@ -538,7 +675,8 @@ def _restore_links(tree, saved) -> tuple[list, list]:
 def build_terrain_material(plan: ScenePlan, *, name: str = "RTC Terrain",
                            ambient_rgb=(0.0, 0.0, 0.0), shading: str = "lit",
                            aov_outputs: bool = False,
-                           groups: GroupRegistry | None = None) -> bpy.types.Material:
+                           groups: GroupRegistry | None = None,
+                           on_surface: bool = True) -> bpy.types.Material:
     """Build (or rebuild in place) the terrain material for ``plan``.
 
     Parameters
@@ -564,6 +702,10 @@ def build_terrain_material(plan: ScenePlan, *, name: str = "RTC Terrain",
         however many group nodes use it. Pass one registry to several builds
         to build each group once across them; its ``builds`` counts the
         (re)builds per group name.
+    on_surface : bool
+        Where a layer reads the smooth normal (``plan.surface_grid``), its masks read the
+        B-spline surface's point along the ray (:func:`surface_point`); False: the mesh's
+        hit point, as before (for comparisons: ``benchmarks/bench_surface_normal.py``).
 
     Returns
     -------
@@ -581,7 +723,7 @@ def build_terrain_material(plan: ScenePlan, *, name: str = "RTC Terrain",
         tree.nodes.clear()  # the default Principled BSDF + Material Output
     saved = _remove_rtc_nodes(tree)
     _Builder(tree, plan, ambient_rgb, shading, bool(aov_outputs),
-             GroupRegistry() if groups is None else groups).build()
+             GroupRegistry() if groups is None else groups, bool(on_surface)).build()
     restored, lost = _restore_links(tree, saved)
     mat["rtc_rebuild_report"] = json.dumps({"restored": restored, "lost": lost})
     mat["rtc_shading"] = shading
@@ -647,4 +789,6 @@ def declare_aovs(view_layer, material) -> list[str]:
 
 
 __all__ = ["build_terrain_material", "declare_aovs", "rebuild_report", "layer_node_name",
-           "aov_node_name", "smooth_normal", "surface_normal", "surface_step", "SHADINGS"]
+           "aov_node_name", "shading_point", "smooth_normal", "surface_normal",
+           "surface_point", "surface_step", "GRAZING", "SECANT_MAX", "SECANT_REACH",
+           "SHADINGS"]

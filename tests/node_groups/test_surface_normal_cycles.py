@@ -115,3 +115,73 @@ def test_adaptive_and_plain_plans_build_no_surface(tmp_path, monkeypatch):
     plain = dataclasses.replace(spec, root=dataclasses.replace(spec.root, children=[]))
     result = build_scene(plain, bpy.context.scene, samples=1, heightmap=hm, method="vertices")
     assert result.plan.surface_grid is None and SURFACE_IMAGE not in bpy.data.images
+
+
+#: Metres: how far above or below the B-spline surface the masks' point may be at the 99th
+#: percentile (measured 1.3e-4 m at 12°, 1e-5 m at 30°; the facets: 7 cm) …
+SURFACE_GAP_M = 1e-3
+#: … and the share of pixels beyond it (measured 0.3 % at 12°, 0.08 % at 30°: where three
+#: steps do not settle, at most 2.6 cm off).
+FAR_SHARE = 0.01
+
+
+def _oblique_camera(hm, pitch_deg: float):
+    """A perspective camera south of the map, looking north and down by ``pitch_deg``."""
+    import math
+
+    cam = bpy.data.cameras.new("RTC Oblique Camera")
+    cam.lens_unit = "FOV"
+    cam.angle = math.radians(40.0)
+    obj = bpy.data.objects.new("RTC Oblique Camera", cam)
+    top = float(hm.heights.max())
+    obj.location = (0.0, -16.0, top + 2.0)
+    obj.rotation_euler = (math.radians(90.0 - pitch_deg), 0.0, 0.0)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.scene.camera = obj
+
+
+def _point_gaps(tmp_path, on_surface: bool, camera):
+    cp.reset_blender()
+    scene = bpy.context.scene
+    hm = _heightmap()
+    result = build_scene(_spec(1), scene, samples=1, heightmap=hm, method="vertices")
+    mat = build_terrain_material(result.plan, name=MATERIAL_NAME, shading="unlit",
+                                 aov_outputs=True, on_surface=on_surface)
+    declare_aovs(scene.view_layers[0], mat)
+    cp.configure_exact_render(scene, RES)
+    camera(hm)
+    passes = cp.render_passes(scene, tmp_path / f"gap{int(on_surface)}")
+    seen = passes["Combined"][..., 3] > 0.999
+    pos = passes["rtc_pos"][..., :3][seen].astype(np.float64)
+    height = passes["rtc_height"][..., 0][seen].astype(np.float64)
+    surface = np.array([bspline.surface_heights(hm, np.array([p[0]]), np.array([p[1]]))[0, 0]
+                        for p in pos])
+    nrm = passes["rtc_nrm"][..., :3][seen].astype(np.float64)
+    return seen, pos, height, surface, cp.angle_deg(nrm, _exact(hm, pos))
+
+
+@pytest.mark.parametrize("view", ["top", "oblique"])
+def test_masks_read_the_surface_point_along_the_ray(tmp_path, monkeypatch, view):
+    """The masks' point (``material.surface_point``): Cycles hits the subdivision-1 mesh's
+    facets, centimetres off the surface on this rough map; the point the masks read (AOV
+    ``rtc_pos``, ``rtc_height``) lies on the B-spline surface, looking straight down and at
+    a grazing 12° — where the facet's hit point (``on_surface=False``) does not."""
+    monkeypatch.setenv("RTC_CACHE", str(tmp_path / "cache"))
+    if view == "top":
+        def camera(hm):
+            cp.add_ortho_camera((0.0, 0.0), 20.0, height=float(np.ptp(hm.heights)) + 10.0)
+    else:
+        def camera(hm):
+            _oblique_camera(hm, 12.0)
+    seen, pos, height, surface, angle = _point_gaps(tmp_path, True, camera)
+    assert seen.sum() > 0.3 * RES * RES
+    gap = np.abs(pos[:, 2] - surface)
+    assert np.all(np.isfinite(gap)) and np.all(np.isfinite(angle))
+    assert np.percentile(gap, 99) < SURFACE_GAP_M, f"p99 {np.percentile(gap, 99):.5f} m off"
+    assert np.mean(gap > SURFACE_GAP_M) < FAR_SHARE
+    assert gap.max() < 0.1
+    assert np.abs(height - pos[:, 2]).max() < 1e-5
+    assert angle.max() < TOLERANCE_DEG
+    _, fpos, _, fsurface, _ = _point_gaps(tmp_path, False, camera)
+    facet_gap = np.abs(fpos[:, 2] - fsurface)
+    assert np.percentile(facet_gap, 90) > 10 * SURFACE_GAP_M, facet_gap.max()
