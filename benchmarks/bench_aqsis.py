@@ -118,7 +118,8 @@ def cycles_render(scene, samples: int, work: pathlib.Path, material=build_terrai
 
 
 def aqsis_render(scene, work: pathlib.Path, shading_rate: float = 1.0,
-                 shading_interpolation: str = "smooth", noise_resolution: int | None = None):
+                 shading_interpolation: str = "smooth", noise_resolution: int | None = None,
+                 pixel_samples: int | None = None):
     """What ``export_renderman(..., render=True)`` renders (Cycles' sky baked for a physical
     sky, baked noise), exported once with AOVs: sRGB image, {layer index: mask}, render
     seconds, export seconds and the export folder."""
@@ -127,14 +128,15 @@ def aqsis_render(scene, work: pathlib.Path, shading_rate: float = 1.0,
     from rtc_terrain.terrain_model.effects import plan_effects
     from rtc_terrain.terrain_model.terrain import load_terrain, plan_for
 
-    out = work / f"rsl-sr{shading_rate:g}-{shading_interpolation}-{noise_resolution or 'auto'}"
+    out = work / (f"rsl-sr{shading_rate:g}-{shading_interpolation}-{noise_resolution or 'auto'}"
+                  f"-ps{pixel_samples or 'auto'}")
     t0 = time.perf_counter()
     hm = load_terrain(scene)
     fx = plan_effects(scene, hm)
     sky = bake_world_latlong(scene, fx) if fx.sky is not None else None
     files = export_scene(scene, out, heightmap=hm, sky_image=sky, aovs=True,
                          shading_rate=shading_rate, shading_interpolation=shading_interpolation,
-                         noise_resolution=noise_resolution)
+                         noise_resolution=noise_resolution, pixel_samples=pixel_samples)
     export_s = time.perf_counter() - t0
     tools = aqsis.find_aqsis()
     aqsis.compile_shaders(tools, out, [f.name for f in files])

@@ -203,24 +203,28 @@ def _export_rsl_arguments(p) -> None:
     p.add_argument("--noise-resolution", type=positive_int, default=None, metavar="N",
                    help="texels of the baked noise along the map's longer side (256..4096; "
                         "default 4 a pixel of the image, at most 2048)")
+    p.add_argument("--pixel-samples", type=positive_int, default=None, metavar="N",
+                   help="the picture's RenderMan PixelSamples, N x N a pixel (1..64; default "
+                        "ceil(sqrt(image.samples)))")
     p.add_argument("--match-cycles", action="store_true",
                    help="the settings at which the layers' edges agree closest with Cycles' "
                         "(" + ", ".join(f"--{k.replace('_', '-')} {v}"
                                         for k, v in MATCHING_CYCLES.items())
-                        + "; about 2-3x Aqsis's time); an option given as well wins")
+                        + "; about 2-4x Aqsis's time); an option given as well wins")
     p.add_argument("--render", action="store_true",
                    help="then compile every shader with aqsl and render terrain.tiff with "
                         "aqsis (Aqsis 1.8: PATH, or RTC_AQSIS=prefix)")
 
 
 def _quality_options(args) -> dict:
-    """shading_rate, shading_interpolation, noise_resolution: the options given, else
-    ``--match-cycles``'s, else the export's defaults."""
+    """shading_rate, shading_interpolation, noise_resolution, pixel_samples: the options
+    given, else ``--match-cycles``'s, else the export's defaults."""
     from ..rsl_export.export import MATCHING_CYCLES
     from ..rsl_export.rib_writer import DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE
 
     chosen = {"shading_rate": DEFAULT_SHADING_RATE,
-              "shading_interpolation": DEFAULT_SHADING_INTERPOLATION, "noise_resolution": None}
+              "shading_interpolation": DEFAULT_SHADING_INTERPOLATION, "noise_resolution": None,
+              "pixel_samples": None}
     if args.match_cycles:
         chosen.update(MATCHING_CYCLES)
     for key in chosen:

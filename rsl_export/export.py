@@ -36,8 +36,8 @@ from .field_refine import refine_factor, refine_values, refined_grid
 from .effects import bake_cloud_texture, cloud_texture_files, cloud_textures, render_cloud_shaders
 from .modules import (AOV_LINEAR, MODULE_FILES, aov_mask_names, comment_text,
                       field_texture_files, layer_symbols, shader_parameters)
-from .rib_writer import (DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE, RIB_FILE,
-                         SHADING_INTERPOLATIONS, write_rib)
+from .rib_writer import (DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE,
+                         PIXEL_SAMPLES_RANGE, RIB_FILE, SHADING_INTERPOLATIONS, write_rib)
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
 from .texture_filter import presharpen
 from .noise_bake import (NOISE_MODES, RESOLUTION_RANGE, bake_resolution, bake_textures,
@@ -123,7 +123,7 @@ def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:
 def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx,
                sky_image=None, aovs=False, bake=None, displaced=None,
                shading_rate=DEFAULT_SHADING_RATE,
-               shading_interpolation=DEFAULT_SHADING_INTERPOLATION) -> None:
+               shading_interpolation=DEFAULT_SHADING_INTERPOLATION, pixel_samples=None) -> None:
     symbols = layer_symbols(plan)
     if displaced is not None:
         write_heights_tiff(folder / HEIGHTS_TIFF, heightmap)
@@ -161,7 +161,7 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
                   textures=[texture_files(n) for n in range(bake.textures if bake else 0)]
                   + [field_texture_files(q) for q in plan.fields],
                   displaced=displaced, shading_rate=shading_rate,
-                  shading_interpolation=shading_interpolation)
+                  shading_interpolation=shading_interpolation, pixel_samples=pixel_samples)
 
 
 def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
@@ -173,9 +173,10 @@ def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
         write_texture_tiff(folder / tex.tiff, bake_cloud_texture(fx.clouds, tex))
 
 
-def _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_resolution):
+def _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_resolution,
+                           pixel_samples=None):
     """One ExportError naming the option (and the panel field) for a bad ShadingRate,
-    ShadingInterpolation or noise resolution."""
+    ShadingInterpolation, noise resolution or PixelSamples."""
     if isinstance(shading_rate, bool) or not (isinstance(shading_rate, (int, float))
                                               and math.isfinite(shading_rate) and shading_rate > 0):
         raise ExportError(out_dir, f"shading rate {shading_rate!r} is not a number > 0",
@@ -195,14 +196,26 @@ def _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_r
                           f"use --noise-resolution {lo}..{hi} (2048 matches Cycles closer), or "
                           "leave it out for 4 texels a pixel",
                           panel_fix=f"set Noise Texels to 0 (automatic) or {lo}..{hi}")
+    lo, hi = PIXEL_SAMPLES_RANGE
+    if pixel_samples is not None and (isinstance(pixel_samples, bool)
+                                      or not isinstance(pixel_samples, int)
+                                      or not lo <= pixel_samples <= hi):
+        raise ExportError(out_dir, f"pixel samples {pixel_samples!r} is not a whole number in "
+                          f"{lo}..{hi} (samples along each side of a pixel)",
+                          f"use --pixel-samples {lo}..{hi} ({MATCHING_CYCLES['pixel_samples']} "
+                          "matches Cycles' masks closer), or leave it out for "
+                          "ceil(sqrt(image.samples))",
+                          panel_fix=f"set Pixel Samples to 0 (from the image's samples) or "
+                                    f"{lo}..{hi}")
 
 
 #: The export's settings at which the layers' masks agree closest with Cycles' (``rtc
-#: export-rsl --match-cycles``): micropolygons a tenth of a pixel and the noise baked at 2048
-#: texels, for about 2-3x Aqsis's time (docs/aqsis.md "Matching Cycles' masks"; finer
-#: shading or constant interpolation measured no closer once the AOVs are centred).
+#: export-rsl --match-cycles``): micropolygons a tenth of a pixel, the noise baked at 2048
+#: texels and 12×12 samples a pixel (Cycles' masks converge over its many samples), for
+#: about 2-4x Aqsis's time (docs/aqsis.md "Matching Cycles' masks"; constant interpolation
+#: measured no closer once the AOVs are centred).
 MATCHING_CYCLES = {"shading_rate": 0.1, "shading_interpolation": "smooth",
-                   "noise_resolution": 2048}
+                   "noise_resolution": 2048, "pixel_samples": 12}
 
 
 def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
@@ -210,7 +223,8 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
                  aovs: bool = False, noise: str = "baked",
                  shading_rate: float = DEFAULT_SHADING_RATE,
                  shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION,
-                 noise_resolution: int | None = None) -> list[pathlib.Path]:
+                 noise_resolution: int | None = None,
+                 pixel_samples: int | None = None) -> list[pathlib.Path]:
     """Write the scene's RSL modules and ``terrain.rib`` into ``out_dir``.
 
     Parameters
@@ -258,6 +272,10 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         ``bake_resolution`` (4 a pixel of the image's longer side, 256..2048). Finer bakes
         more of the crossover noise's octaves as Cycles' pattern instead of Aqsis's
         ``noise()``, which shows near the camera.
+    pixel_samples : int, optional
+        The picture's ``PixelSamples`` along each side of a pixel (1..64); default
+        ceil(sqrt(image.samples)). 12 (``MATCHING_CYCLES``) brings the layers' masks nearer
+        Cycles' converged ones for about 1.1-1.2× Aqsis's time.
 
     Returns
     -------
@@ -267,7 +285,8 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     """
     out_dir = pathlib.Path(os.fspath(out_dir))
     validate_scene(scene)
-    _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_resolution)
+    _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_resolution,
+                           pixel_samples)
     factor = _check_decimate(decimate, out_dir)
     _check_folder(out_dir, overwrite)
     hm = _as_heightmap(heightmap, scene)
@@ -295,7 +314,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     with atomic_folder(out_dir, overwrite, error=ExportError) as tmp:
         try:
             _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs, bake, displaced,
-                       shading_rate, shading_interpolation)
+                       shading_rate, shading_interpolation, pixel_samples)
         except ValueError as exc:
             raise ExportError(out_dir, str(exc)) from None
         written = sorted(p.name for p in tmp.iterdir())

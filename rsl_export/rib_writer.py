@@ -54,7 +54,7 @@ from .world import (SHADOW_DEPTH, SHADOW_MAP, SHADOW_RESOLUTION, make_texture_re
                     sun_view)
 
 __all__ = ["RIB_FILE", "IMAGE_FILE", "camera_world_matrix", "world_to_camera_rib",
-           "renderman_fov", "pixel_samples", "rib_string", "control_point_grid",
+           "renderman_fov", "pixel_samples", "PIXEL_SAMPLES_RANGE", "rib_string", "control_point_grid",
            "camera_position", "write_rib"]
 
 RIB_FILE = "terrain.rib"
@@ -112,6 +112,11 @@ def renderman_fov(horizontal_fov_deg: float, width: int, height: int) -> float:
 def pixel_samples(samples: int) -> int:
     """Per-axis PixelSamples for an image's total samples: ceil(sqrt(samples)), at least 1."""
     return max(1, math.ceil(math.sqrt(max(1, int(samples))) - 1e-12))
+
+
+_per_axis = pixel_samples
+#: The per-axis PixelSamples an export may ask for (``--pixel-samples``).
+PIXEL_SAMPLES_RANGE = (1, 64)
 
 
 # --------------------------------------------------------------------------
@@ -569,7 +574,8 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
               shadows: bool | None = None, skymap: str = "",
               shadow_resolution: int | None = None, aovs=(), textures=(),
               displaced=None, shading_rate: float = DEFAULT_SHADING_RATE,
-              shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION) -> TileStats:
+              shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION,
+              pixel_samples: int | None = None) -> TileStats:
     """Write the RIB scene to the text file ``fh``, streaming the patch mesh row band by band.
 
     ``heightmap`` is the terrain as Cycles sees it (z is measured from its
@@ -585,7 +591,8 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     (tiff, texture) pairs of baked noise for ``MakeTexture``; ``displaced`` (a
     ``displacement.DisplacedTerrain``) writes the coarse patch mesh displaced by the height
     texture instead of every sample; ``shading_rate`` and ``shading_interpolation`` (one of
-    :data:`SHADING_INTERPOLATIONS`) the picture's ``ShadingRate`` and ``ShadingInterpolation``.
+    :data:`SHADING_INTERPOLATIONS`) the picture's ``ShadingRate`` and ``ShadingInterpolation``;
+    ``pixel_samples`` its ``PixelSamples`` per axis (None: ceil(sqrt(image samples))).
     Returns what was written of the terrain.
     """
     rows, cols = heightmap.heights.shape
@@ -599,7 +606,7 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     cam_matrix = camera_world_matrix(position, cam.heading_deg, cam.pitch_deg)
     transform = world_to_camera_rib(cam_matrix)
     fov = renderman_fov(cam.fov_deg, im.width, im.height)
-    ps = pixel_samples(im.samples)
+    ps = _per_axis(im.samples) if pixel_samples is None else int(pixel_samples)
     ex, ey = heightmap.extent_m
     reach = math.hypot(ex, ey) + heightmap.range_m + abs(float(position[2]))
     far = max(1000.0, 4.0 * reach)
@@ -682,7 +689,10 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     w("# Frame 2: the picture\n")
     w("FrameBegin 2\n")
     w(f"  Format {format_int(im.width)} {format_int(im.height)} 1\n")
-    w(f"  # image samples {format_int(im.samples)} -> ceil(sqrt) per axis\n")
+    if pixel_samples is None:
+        w(f"  # image samples {format_int(im.samples)} -> ceil(sqrt) per axis\n")
+    else:
+        w("  # PixelSamples as the export asked (--pixel-samples)\n")
     w(f"  PixelSamples {ps} {ps}\n")
     w("  # Cycles' pixel filter is Blackman-Harris 1.5 px (sigma 0.42 px); of Aqsis's filters\n")
     w("  # Mitchell 2x2 (its central lobe, sigma 0.42 px) comes closest to it (docs/aqsis.md)\n")

@@ -325,8 +325,8 @@ class RTC_OT_predict_quality(bpy.types.Operator):
 
 
 class RTC_OT_export_match_cycles(bpy.types.Operator):
-    """Set Shading Rate, Interpolation and Noise Texels to where Aqsis's layer edges agree
-    closest with Cycles' (about 2-3x Aqsis's time)"""
+    """Set Shading Rate, Interpolation, Noise Texels and Pixel Samples to where Aqsis's layer
+    edges agree closest with Cycles' (about 2-4x Aqsis's time)"""
 
     bl_idname = "rtc.export_match_cycles"
     bl_label = "Match Cycles"
@@ -381,7 +381,8 @@ class RTC_OT_export_rsl(bpy.types.Operator):
                                           render=props.export_render, noise=props.export_noise,
                                           shading_rate=props.export_shading_rate,
                                           shading_interpolation=props.export_shading_interpolation,
-                                          noise_resolution=props.export_noise_resolution or None)
+                                          noise_resolution=props.export_noise_resolution or None,
+                                          pixel_samples=props.export_pixel_samples or None)
         except (RTCError, OSError) as err:
             panel = getattr(err, "panel_message", None)
             self.report({"ERROR"}, panel() if panel is not None else str(err))

@@ -686,7 +686,8 @@ class RTC_SceneSettings(PropertyGroup):
                                                    "a micropolygon covers): 1 is RenderMan's "
                                                    "usual, 0.25 agrees closer with Cycles at about "
                                                    "1.6x Aqsis's time; 0.1 with Noise Texels 2048 "
-                                                   "matches Cycles' layer edges closest")
+                                                   "and Pixel Samples 12 matches Cycles' layer "
+                                                   "edges closest")
     export_shading_interpolation: EnumProperty(
         name="Interpolation", default="smooth",
         description="RenderMan ShadingInterpolation of the picture",
@@ -699,6 +700,11 @@ class RTC_SceneSettings(PropertyGroup):
         description="Texels of the baked noise along the map's longer side, 256..4096 "
                     "(0 = 4 a pixel of the image, at most 2048); finer bakes more of the "
                     "crossover noise as Cycles' pattern, which shows near the camera")
+    export_pixel_samples: IntProperty(
+        name="Pixel Samples", default=0, min=0, max=64,
+        description="RenderMan PixelSamples of the picture, N x N a pixel, 1..64 (0 = from "
+                    "the image's samples, the square root rounded up); 12 matches Cycles' "
+                    "layer edges closer for about 1.1-1.2x Aqsis's time")
     maps_dir: StringProperty(name="Maps Folder", description="Folder for Export Maps: height, "
                              "flow, curvature, aspect, exposure EXRs and the layer weights "
                              "(// = the .blend's folder; ~/RTC Terrain until it is saved)",

@@ -46,14 +46,16 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
                      render: bool = False, noise: str = "baked", bake_sky: bool = True,
                      shading_rate: float = DEFAULT_SHADING_RATE,
                      shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION,
-                     noise_resolution: int | None = None, progress=None) -> RenderManResult:
+                     noise_resolution: int | None = None, pixel_samples: int | None = None,
+                     progress=None) -> RenderManResult:
     """Export ``scene`` for RenderMan into ``out_dir`` and, with ``render``, render it with Aqsis.
 
     ``noise``: "baked" (Cycles' noise pattern) or "procedural" (``export_scene``);
     ``shading_rate``: the picture's RenderMan ShadingRate (> 0; 0.25 agrees closer with Cycles);
     ``shading_interpolation``: "smooth" or "constant"; ``noise_resolution``: texels of the baked
-    noise along the map (None: 4 a pixel); ``export.MATCHING_CYCLES`` holds the three for
-    matching Cycles' masks (docs/aqsis.md).
+    noise along the map (None: 4 a pixel); ``pixel_samples``: PixelSamples per axis (None:
+    ceil(sqrt(image samples))); ``export.MATCHING_CYCLES`` holds the four for matching
+    Cycles' masks (docs/aqsis.md).
     ``progress(text)`` gets one line per step. Raises an ``RTCError`` (ExportError,
     AqsisError) with one clear message; Aqsis is looked for before anything is written.
     """
@@ -71,7 +73,7 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
     files = export_scene(scene, out_dir, overwrite=overwrite, heightmap=hm, decimate=decimate,
                          sky_image=sky, noise=noise, shading_rate=shading_rate,
                          shading_interpolation=shading_interpolation,
-                         noise_resolution=noise_resolution)
+                         noise_resolution=noise_resolution, pixel_samples=pixel_samples)
     for f in files:
         say(f"wrote {f}")
     if not render:

@@ -110,6 +110,7 @@ def no_temp_files(folder: pathlib.Path):
     (["export-rsl", "x.toml", "--out", "d", "--shading-interpolation", "linear"],
      "--shading-interpolation: invalid choice: 'linear'"),
     (["export-rsl", "x.toml", "--out", "d", "--noise-resolution", "0"], "≥ 1"),
+    (["export-rsl", "x.toml", "--out", "d", "--pixel-samples", "0"], "≥ 1"),
     (["frobnicate"], "frobnicate"),
 ])
 def test_usage_errors_are_one_line(argv, needle, capsys, tmp_path, monkeypatch):
@@ -129,12 +130,13 @@ def test_match_cycles_sets_the_export_quality_and_an_explicit_option_wins():
                                                            *extra]))
 
     assert options() == {"shading_rate": 1.0, "shading_interpolation": "smooth",
-                         "noise_resolution": None}
+                         "noise_resolution": None, "pixel_samples": None}
     assert options("--match-cycles") == MATCHING_CYCLES
     assert MATCHING_CYCLES["shading_rate"] != 0.5
     assert options("--match-cycles", "--shading-rate", "0.5") == {**MATCHING_CYCLES,
                                                                   "shading_rate": 0.5}
     assert options("--noise-resolution", "1024")["noise_resolution"] == 1024
+    assert options("--match-cycles", "--pixel-samples", "3")["pixel_samples"] == 3
 
 
 def test_missing_scene_file_in_process(capsys, tmp_path):

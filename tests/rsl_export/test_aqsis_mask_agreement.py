@@ -1,5 +1,6 @@
 """The layers' masks in the real Aqsis against Cycles', at RenderMan's usual shading and at the
-export's setting for matching Cycles (``--match-cycles``: ShadingRate 0.1, the noise baked).
+export's setting for matching Cycles (``--match-cycles``: ShadingRate 0.1, 12×12 pixel samples,
+the noise baked).
 
 The default scene at 160×100: Cycles (64 spp, shader AOVs) and Aqsis (``Display "+…"`` of the
 shader's mask outputs, moved to their micropolygons' centres: docs/aqsis.md "Aqsis 1.8.4

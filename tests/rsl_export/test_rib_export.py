@@ -524,3 +524,26 @@ def test_shading_interpolation_is_the_users(tmp_path):
                    shading_interpolation=bad)
         assert "--shading-interpolation" in str(exc.value)
         assert not (tmp_path / f"bad{bad}").exists()
+
+
+def test_pixel_samples_are_the_users(tmp_path):
+    """``pixel_samples`` (--pixel-samples, Export › Pixel Samples) is the picture's
+    PixelSamples per axis, ceil(sqrt(image.samples)) unless given; outside 1..64 (or not a
+    whole number) it is one ExportError naming the option, nothing written."""
+    from rtc_terrain.rsl_export.rib_writer import pixel_samples
+    from rtc_terrain.rsl_export.rsl_writer import ExportError
+
+    def picture_samples(doc):            # the last frame is the picture (the first: shadows)
+        return [r for r in doc.requests if r.name == "PixelSamples"][-1].args
+
+    scene = scene_with(camera=WHOLE_MAP)
+    _, doc, _ = export(tmp_path, scene)
+    own = pixel_samples(scene.image.samples)
+    assert picture_samples(doc) == [own, own]
+    _, doc, _ = export(tmp_path, scene, name="p", pixel_samples=own + 7)
+    assert picture_samples(doc) == [own + 7, own + 7]
+    for bad in (0, 65, 2.5, True):
+        with pytest.raises(ExportError, match="pixel samples") as exc:
+            export(tmp_path, scene, name=f"bad{bad}", pixel_samples=bad)
+        assert "--pixel-samples" in str(exc.value)
+        assert not (tmp_path / f"bad{bad}").exists()
