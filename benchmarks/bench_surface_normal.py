@@ -114,7 +114,7 @@ def study(name, work, repeats):
 
 
 def write_report(rows, repeats):
-    lines = ["# The layers' smooth normal: the B-spline surface's against the mesh's", "",
+    lines = ["# The layers' smooth normal and point: the B-spline surface's against the mesh's", "",
              f"Machine: {machine()}. Written by `benchmarks/bench_surface_normal.py` "
              f"({RES[0]}x{RES[1]} px, the scene's camera; rerun it to reproduce).", "",
              "Masks: each layer's effective mask (Cycles AOV, "

@@ -210,7 +210,7 @@ def _export_rsl_arguments(p) -> None:
                    help="the settings at which the layers' edges agree closest with Cycles' "
                         "(" + ", ".join(f"--{k.replace('_', '-')} {v}"
                                         for k, v in MATCHING_CYCLES.items())
-                        + "; about 2-4x Aqsis's time); an option given as well wins")
+                        + "; about 3-7x Aqsis's time); an option given as well wins")
     p.add_argument("--render", action="store_true",
                    help="then compile every shader with aqsl and render terrain.tiff with "
                         "aqsis (Aqsis 1.8: PATH, or RTC_AQSIS=prefix)")

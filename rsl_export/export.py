@@ -188,18 +188,14 @@ def _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_r
                           "use --shading-interpolation smooth or --shading-interpolation constant",
                           panel_fix="choose Smooth or Constant shading interpolation")
     lo, hi = RESOLUTION_RANGE
-    if noise_resolution is not None and (isinstance(noise_resolution, bool)
-                                         or not isinstance(noise_resolution, int)
-                                         or not lo <= noise_resolution <= hi):
+    if not _whole_in(noise_resolution, lo, hi):
         raise ExportError(out_dir, f"noise resolution {noise_resolution!r} is not a whole "
                           f"number of texels in {lo}..{hi}",
                           f"use --noise-resolution {lo}..{hi} (2048 matches Cycles closer), or "
                           "leave it out for 4 texels a pixel",
                           panel_fix=f"set Noise Texels to 0 (automatic) or {lo}..{hi}")
     lo, hi = PIXEL_SAMPLES_RANGE
-    if pixel_samples is not None and (isinstance(pixel_samples, bool)
-                                      or not isinstance(pixel_samples, int)
-                                      or not lo <= pixel_samples <= hi):
+    if not _whole_in(pixel_samples, lo, hi):
         raise ExportError(out_dir, f"pixel samples {pixel_samples!r} is not a whole number in "
                           f"{lo}..{hi} (samples along each side of a pixel)",
                           f"use --pixel-samples {lo}..{hi} ({MATCHING_CYCLES['pixel_samples']} "
@@ -209,12 +205,18 @@ def _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_r
                                     f"{lo}..{hi}")
 
 
+def _whole_in(value, lo: int, hi: int) -> bool:
+    """None (the default) or an int (not a bool) in lo..hi."""
+    return value is None or (isinstance(value, int) and not isinstance(value, bool)
+                             and lo <= value <= hi)
+
+
 #: The export's settings at which the layers' masks agree closest with Cycles' (``rtc
-#: export-rsl --match-cycles``): micropolygons a tenth of a pixel, the noise baked at 2048
-#: texels and 12×12 samples a pixel (Cycles' masks converge over its many samples), for
-#: about 2-4x Aqsis's time (docs/aqsis.md "Matching Cycles' masks"; constant interpolation
+#: export-rsl --match-cycles``): micropolygons a twentieth of a pixel, the noise baked at
+#: 2048 texels and 12×12 samples a pixel (Cycles' masks converge over its many samples), for
+#: about 3-7x Aqsis's time (docs/aqsis.md "Matching Cycles' masks"; constant interpolation
 #: measured no closer once the AOVs are centred).
-MATCHING_CYCLES = {"shading_rate": 0.1, "shading_interpolation": "smooth",
+MATCHING_CYCLES = {"shading_rate": 0.05, "shading_interpolation": "smooth",
                    "noise_resolution": 2048, "pixel_samples": 12}
 
 
@@ -275,7 +277,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     pixel_samples : int, optional
         The picture's ``PixelSamples`` along each side of a pixel (1..64); default
         ceil(sqrt(image.samples)). 12 (``MATCHING_CYCLES``) brings the layers' masks nearer
-        Cycles' converged ones for about 1.1-1.2× Aqsis's time.
+        Cycles' converged ones for about 1.1-1.3× Aqsis's time.
 
     Returns
     -------

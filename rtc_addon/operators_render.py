@@ -326,7 +326,7 @@ class RTC_OT_predict_quality(bpy.types.Operator):
 
 class RTC_OT_export_match_cycles(bpy.types.Operator):
     """Set Shading Rate, Interpolation, Noise Texels and Pixel Samples to where Aqsis's layer
-    edges agree closest with Cycles' (about 2-4x Aqsis's time)"""
+    edges agree closest with Cycles' (about 3-7x Aqsis's time)"""
 
     bl_idname = "rtc.export_match_cycles"
     bl_label = "Match Cycles"

@@ -685,7 +685,7 @@ class RTC_SceneSettings(PropertyGroup):
                                        description="RenderMan ShadingRate of the picture (pixels "
                                                    "a micropolygon covers): 1 is RenderMan's "
                                                    "usual, 0.25 agrees closer with Cycles at about "
-                                                   "1.6x Aqsis's time; 0.1 with Noise Texels 2048 "
+                                                   "1.6x Aqsis's time; 0.05 with Noise Texels 2048 "
                                                    "and Pixel Samples 12 matches Cycles' layer "
                                                    "edges closest")
     export_shading_interpolation: EnumProperty(
@@ -704,7 +704,7 @@ class RTC_SceneSettings(PropertyGroup):
         name="Pixel Samples", default=0, min=0, max=64,
         description="RenderMan PixelSamples of the picture, N x N a pixel, 1..64 (0 = from "
                     "the image's samples, the square root rounded up); 12 matches Cycles' "
-                    "layer edges closer for about 1.1-1.2x Aqsis's time")
+                    "layer edges closer for about 1.1-1.3x Aqsis's time")
     maps_dir: StringProperty(name="Maps Folder", description="Folder for Export Maps: height, "
                              "flow, curvature, aspect, exposure EXRs and the layer weights "
                              "(// = the .blend's folder; ~/RTC Terrain until it is saved)",

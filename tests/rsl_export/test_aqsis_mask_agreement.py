@@ -1,5 +1,5 @@
 """The layers' masks in the real Aqsis against Cycles', at RenderMan's usual shading and at the
-export's setting for matching Cycles (``--match-cycles``: ShadingRate 0.1, 12×12 pixel samples,
+export's setting for matching Cycles (``--match-cycles``: ShadingRate 0.05, 12×12 pixel samples,
 the noise baked).
 
 The default scene at 160×100: Cycles (64 spp, shader AOVs) and Aqsis (``Display "+…"`` of the
@@ -34,10 +34,10 @@ pytestmark = [pytest.mark.render,
 #: Each layer's IoU at ShadingRate 1 (RenderMan's usual; measured 0.927–0.961, and 0.838–0.881
 #: before the AOVs were moved to their micropolygons' centres) ...
 MIN_IOU_USUAL = 0.91
-#: ... and with the matching setting (measured 0.976–0.988 at 160×100, 0.968–0.983 with the old
-#: ShadingRate 0.03 constant and uncentred AOVs; higher at 320×200,
-#: where edge pixels are half the share).
-MIN_IOU_MATCHED = 0.965
+#: ... and with the matching setting (measured 0.989–0.993 at 160×100 with ShadingRate 0.05,
+#: 12×12 samples and Cycles' masks at the surface's point; 0.976–0.988 at ShadingRate 0.1 with
+#: 4×4, 0.968–0.983 with the old ShadingRate 0.03 constant and uncentred AOVs).
+MIN_IOU_MATCHED = 0.98
 
 
 def test_the_matching_setting_brings_aqsis_masks_to_cycles(tmp_path):

@@ -707,11 +707,11 @@ def test_export_rsl(props, tmp_path):
     assert bpy.ops.rtc.export_match_cycles() == {"FINISHED"}
     assert (props.export_shading_rate, props.export_shading_interpolation,
             props.export_noise_resolution, props.export_pixel_samples) == (
-                pytest.approx(0.1), "smooth", 2048, 12)
+                pytest.approx(0.05), "smooth", 2048, 12)
     props.export_noise_resolution = 512                       # a small bake for the test
     assert bpy.ops.rtc.export_rsl() == {"FINISHED"}
     rib = (out / "terrain.rib").read_text()
-    assert "  ShadingRate 0.1\n  ShadingInterpolation \"smooth\"\n" in rib
+    assert "  ShadingRate 0.05\n  ShadingInterpolation \"smooth\"\n" in rib
     assert "  PixelSamples 12 12\n" in rib
     props.export_noise_resolution = 100
     with pytest.raises(RuntimeError, match="Noise Texels to 0"):
