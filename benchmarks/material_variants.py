@@ -57,7 +57,7 @@ from rtc_terrain.node_groups.bump import build_bump_group
 from rtc_terrain.node_groups.datablocks import (PREFIX, feed, get_or_create_material, link, new_node,
                          remove_unused_rtc_groups, rgba, socket, tag)
 from rtc_terrain.node_groups.four_colour import build_four_colour_group
-from rtc_terrain.node_groups.material import field_lookup, smooth_normal
+from rtc_terrain.node_groups.material import field_lookup, shading_point, smooth_normal
 from rtc_terrain.node_groups.resolve import QUANTITY_INPUTS, build_resolve_group, set_resolve_inputs
 from rtc_terrain.node_groups.terrain_inputs import build_terrain_inputs_group
 from rtc_terrain.node_groups.turbulence import build_turbulence_group, set_turbulence_inputs
@@ -107,11 +107,18 @@ class _Base:
         self.inputs = self.group_node(build_terrain_inputs_group(), f"{PREFIX}Terrain Inputs",
                                       (-1800.0, 0.0))
         self.ti = self.inputs.outputs
-        self.normal, self.slope = smooth_normal(self.plan, self.ti, self.node, (-1800.0, -700.0))
+        # the masks' point and normal, as the shipped material (material.surface_point)
+        self.position, self.height = shading_point(self.plan, self.ti, self.node,
+                                                   (-1800.0, -1700.0))
+        self.normal, self.slope = smooth_normal(self.plan, self.ti, self.node, (-1800.0, -700.0),
+                                                self.position)
 
     def turbulence(self, index, role, tp: TurbulencePlan, y):
+        """At the masks' point for the crossover noise ("Cross T"), else at the hit point, as
+        the shipped material."""
         n = self.group_node(build_turbulence_group(tp.octaves), _name(index, role), (-1300.0, y))
-        link(self.tree, self.ti["Position"], n.inputs["Vector"])
+        position = self.position if role == "Cross T" else self.ti["Position"]
+        link(self.tree, position, n.inputs["Vector"])
         set_turbulence_inputs(n, tp)
         return n.outputs["Value"]
 
@@ -149,14 +156,14 @@ class _Base:
     def resolve(self, lp, terms, rn, y):
         g = build_resolve_group(terms, rn is not None)
         res = self.group_node(g, _name(lp.index, "Resolve"), (-900.0, y - 650.0))
-        given = {"Height": self.ti["Height"], "Slope": self.slope, "Normal": self.normal}
+        given = {"Height": self.height, "Slope": self.slope, "Normal": self.normal}
         for q, sock in given.items():
             if q in res.inputs:
                 link(self.tree, sock, res.inputs[q])
         for k, q in enumerate(self.plan.fields):          # analysis fields, as the shipped one
             if QUANTITY_INPUTS[q] in res.inputs:
                 if q not in self.fields:
-                    self.fields[q] = field_lookup(self.plan, q, self.ti["Position"], self.node,
+                    self.fields[q] = field_lookup(self.plan, q, self.position, self.node,
                                                   (-1800.0, 500.0 + 260.0 * len(self.fields)))
                 link(self.tree, self.fields[q], res.inputs[QUANTITY_INPUTS[q]])
         if rn is not None:
