@@ -587,9 +587,7 @@ def surface_point(plan: ScenePlan, inputs, make_node, location):
     link(tree, inputs["Normal"], cos.inputs[1])
     nsep = make_node("ShaderNodeSeparateXYZ", f"{label} Normal XYZ", (x + 450, y - 150))
     link(tree, inputs["Normal"], nsep.inputs[0])
-    sep0 = make_node("ShaderNodeSeparateXYZ", f"{label} P XYZ", (x, y - 300))
-    link(tree, position, sep0.inputs[0])
-    g0 = gap("P", position, sep0.outputs["Z"], (x, y - 450))
+    g0 = gap("P", position, inputs["Height"], (x, y - 450))         # Height: P's z
     guard = math("Guard", "MAXIMUM", cos.outputs["Value"], GRAZING, (x + 600, y))
     slope = math("Rise", "MULTIPLY", g0, nsep.outputs["Z"], (x + 750, y - 150))
     s1 = clamp("Step 1 Clamp", math("Step 1", "DIVIDE", slope, guard, (x + 900, y)),
