@@ -1,19 +1,21 @@
 """RenderMan against Cycles, and what accuracy costs in Aqsis (issue: the RenderMan path).
 
-    .venv/bin/python benchmarks/bench_aqsis.py                 # every preset, about 10 min
-    .venv/bin/python benchmarks/bench_aqsis.py --presets default lake --res 320x200
+    .venv/bin/python benchmarks/bench_aqsis.py                 # everything, about 45 min
+    .venv/bin/python benchmarks/bench_aqsis.py --presets default lake --front-presets
+    .venv/bin/python benchmarks/bench_aqsis.py --presets --front-presets default  # front only
 
 1. **Agreement.** Every preset at the same size: ``rtc render``'s Cycles set-up (16 and
    128 spp, no denoising, Shader AOVs of every layer's effective mask) against
    ``export_renderman(..., render=True)`` in the real Aqsis (baked noise, Cycles' sky,
    shadow map, AOVs). Mean |sRGB difference| over all pixels and over terrain pixels;
    per-layer coverage IoU (mask > 0.5) between the AOVs; side-by-side PNGs.
-2. **Front.** ShadingRate × PixelSamples against a high-quality Aqsis render
-   (ShadingRate 0.25, PixelSamples 8×8): RMSE of the 8-bit sRGB image (OpenImageIO) and
-   time, beside Cycles' samples front of docs/benchmarks/report.md.
+2. **Front.** ShadingRate × PixelSamples against a finer Aqsis render (ShadingRate 0.03,
+   PixelSamples 16×16) beside Cycles' samples against 1024 spp, both at the same size in
+   the same run: RMSE of the 8-bit sRGB image (OpenImageIO) and time.
 
-Writes ``docs/benchmarks/aqsis.json``, ``docs/benchmarks/aqsis.md`` and
-``docs/renders/aqsis/<preset>.png`` (Cycles | Aqsis | 4×|difference|).
+Writes ``docs/benchmarks/aqsis.json``, ``docs/benchmarks/aqsis.md``,
+``docs/benchmarks/aqsis_front.png`` and ``docs/renders/aqsis/<preset>.png``
+(Cycles | Aqsis | 4×|difference|); a study not rerun keeps its rows.
 """
 
 from __future__ import annotations
@@ -51,9 +53,13 @@ from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
 DOCS = ROOT / "docs"
 PRESETS = sorted(p.stem for p in (ROOT / "scenes").glob("*.toml"))
 FRONT_PRESETS = ("default", "antarctica")
-SHADING_RATES = (4.0, 1.0, 0.25)
-PIXEL_SAMPLES = (1, 2, 4)
-REFERENCE = (0.25, 8)
+SHADING_RATES = (4.0, 1.0, 0.25, 0.05)
+PIXEL_SAMPLES = (1, 2, 4, 12)
+#: The front's Aqsis reference: finer than every point of it, ``--match-cycles`` included.
+REFERENCE = (0.03, 16)
+#: Cycles' samples front beside it, at the same size in the same run, against 1024 spp.
+CYCLES_SAMPLES = (1, 4, 16, 64, 256)
+CYCLES_REFERENCE = 1024
 
 
 def _read(path) -> np.ndarray:
@@ -214,7 +220,23 @@ def agreement(presets, res, work_root):
     return rows
 
 
+def rmse(a: np.ndarray, b: np.ndarray) -> float:
+    """RMSE of two (H, W, 3) images in 0..1 (OpenImageIO's ``ImageBufAlgo.compare``)."""
+    bufs = []
+    for img in (a, b):
+        buf = oiio.ImageBuf(oiio.ImageSpec(img.shape[1], img.shape[0], 3, oiio.FLOAT))
+        buf.set_pixels(oiio.ROI(), np.ascontiguousarray(img, dtype=np.float32))
+        bufs.append(buf)
+    return float(oiio.ImageBufAlgo.compare(bufs[0], bufs[1], 1.0, 1.0).rms_error)
+
+
 def front(presets, res, work_root):
+    """What accuracy costs in both renderers, side by side in one run at the same size: Aqsis
+    at ShadingRate × PixelSamples against Aqsis at :data:`REFERENCE`, Cycles at
+    :data:`CYCLES_SAMPLES` against Cycles at :data:`CYCLES_REFERENCE` spp (RMSE of the 8-bit
+    sRGB image, OpenImageIO; Aqsis: the whole ``aqsis`` run, shadow pass included; Cycles:
+    ``bpy.ops.render.render``). Also each Aqsis image against Cycles' reference, which is
+    where refining Aqsis stops bringing it nearer to Cycles."""
     w, h = res
     tools = aqsis.find_aqsis()
     out_rows = []
@@ -237,17 +259,65 @@ def front(presets, res, work_root):
             res_ = aqsis.render_rib(tools, work, rib_name, [f"sr{rate}_ps{ps}.tiff"])
             return _read(work / f"sr{rate}_ps{ps}.tiff")[..., :3], res_.seconds
 
+        cyc_ref, _, cyc_ref_s = cycles_render(scene, CYCLES_REFERENCE, work)[:3]
         ref, ref_s = run(*REFERENCE)
         for rate in SHADING_RATES:
             for ps in PIXEL_SAMPLES:
                 img, sec = run(rate, ps)
-                rmse = float(np.sqrt(np.mean((img - ref) ** 2)))
-                out_rows.append({"preset": name, "shading_rate": rate, "pixel_samples": ps,
-                                 "rmse": rmse, "seconds": sec, "reference_seconds": ref_s,
-                                 "time_ratio": sec / ref_s})
-                print(f"front {name}: ShadingRate {rate} PixelSamples {ps}x{ps}: RMSE {rmse:.4f}, "
+                row = {"preset": name, "renderer": "aqsis", "shading_rate": rate,
+                       "pixel_samples": ps, "rmse": rmse(img, ref),
+                       "rmse_vs_cycles": rmse(img, cyc_ref), "seconds": sec,
+                       "reference_seconds": ref_s, "time_ratio": sec / ref_s}
+                out_rows.append(row)
+                print(f"front {name}: ShadingRate {rate} PixelSamples {ps}x{ps}: RMSE "
+                      f"{row['rmse']:.4f} (against Cycles {row['rmse_vs_cycles']:.4f}), "
                       f"{sec:.2f} s ({sec / ref_s:.2f}x the reference)", flush=True)
+        for spp in CYCLES_SAMPLES:
+            img, _, sec = cycles_render(scene, spp, work)[:3]
+            row = {"preset": name, "renderer": "cycles", "samples": spp,
+                   "rmse": rmse(img, cyc_ref), "seconds": sec,
+                   "reference_seconds": cyc_ref_s, "time_ratio": sec / cyc_ref_s}
+            out_rows.append(row)
+            print(f"front {name}: Cycles {spp} spp: RMSE {row['rmse']:.4f}, {sec:.2f} s "
+                  f"({sec / cyc_ref_s:.2f}x the reference)", flush=True)
     return out_rows
+
+
+def _front_plot(fr, path) -> None:
+    """RMSE against seconds, both renderers, one panel a preset (matplotlib, if present)."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        import matplotlib.ticker
+    except ImportError:
+        return
+    presets = list(dict.fromkeys(r["preset"] for r in fr))
+    fig, axes = plt.subplots(1, len(presets), figsize=(6 * len(presets), 4.5), squeeze=False)
+    for ax, name in zip(axes[0], presets):
+        rows = [r for r in fr if r["preset"] == name]
+        for ps in PIXEL_SAMPLES:
+            pts = [r for r in rows if r.get("renderer") == "aqsis" and r["pixel_samples"] == ps]
+            rates = ", ".join(f"{r['shading_rate']:g}" for r in pts)
+            ax.plot([r["seconds"] for r in pts], [r["rmse"] for r in pts], "o-",
+                    label=f"Aqsis {ps}x{ps} (ShadingRate {rates})")
+        cyc = [r for r in rows if r.get("renderer") == "cycles"]
+        ax.plot([r["seconds"] for r in cyc], [r["rmse"] for r in cyc], "s--k",
+                label="Cycles " + ", ".join(str(r["samples"]) for r in cyc) + " spp")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):          # 1, 2, 5 a decade, as plain numbers
+            axis.set_major_locator(matplotlib.ticker.LogLocator(10, subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlabel("seconds")
+        ax.set_ylabel("RMSE against the renderer's own reference")
+        ax.set_title(name)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def write_report(agree, fr, res):
@@ -295,16 +365,38 @@ def write_report(agree, fr, res):
                  + f" ({v['pixels']} px)"
                  for k, v in r["iou"].items() if v["iou"] is not None]
         lines.append(f"- {r['preset']}: " + (", ".join(parts) or "no limited layer in view"))
-    lines += ["", "## ShadingRate x PixelSamples", "",
-              f"RMSE of the 8-bit sRGB image against ShadingRate {REFERENCE[0]}, PixelSamples "
-              f"{REFERENCE[1]}x{REFERENCE[1]}; time as a ratio to that reference, measured side "
-              "by side in one run.", "",
-              "| preset | ShadingRate | PixelSamples | RMSE | seconds | x reference time |",
-              "|---|---|---|---|---|---|"]
-    for r in fr:
+    aq = [r for r in fr if r.get("renderer", "aqsis") == "aqsis"]
+    cy = [r for r in fr if r.get("renderer") == "cycles"]
+    lines += ["", "## What accuracy costs: ShadingRate x PixelSamples beside Cycles' samples", "",
+              f"Both renderers at {res[0]}x{res[1]} px, side by side in one run. RMSE of the "
+              "8-bit sRGB image (OpenImageIO `compare`) against each renderer's own reference: "
+              f"Aqsis at ShadingRate {REFERENCE[0]:g} with PixelSamples "
+              f"{REFERENCE[1]}x{REFERENCE[1]}, Cycles at {CYCLES_REFERENCE} spp (no "
+              "denoising); time as a ratio to that reference. Aqsis's seconds are the whole "
+              "`aqsis` run (the sun's shadow-map pass included), Cycles' the render. "
+              "\"Against Cycles\": the Aqsis image against Cycles' reference, the agreement "
+              "that refining Aqsis can reach. `--match-cycles` is ShadingRate "
+              f"{MATCHING_CYCLES['shading_rate']:g} with {MATCHING_CYCLES['pixel_samples']}x"
+              f"{MATCHING_CYCLES['pixel_samples']}; the export's default is ShadingRate 1 "
+              "with PixelSamples ceil(sqrt(samples)).", "",
+              "![front](aqsis_front.png)", "",
+              "| preset | ShadingRate | PixelSamples | RMSE | against Cycles | seconds | "
+              "x reference time |",
+              "|---|---|---|---|---|---|---|"]
+    for r in aq:
+        vs = r.get("rmse_vs_cycles")
         lines.append(f"| {r['preset']} | {r['shading_rate']:g} | {r['pixel_samples']}x"
-                     f"{r['pixel_samples']} | {r['rmse']:.4f} | {r['seconds']:.2f} | "
-                     f"{r['time_ratio']:.2f} |")
+                     f"{r['pixel_samples']} | {r['rmse']:.4f} | "
+                     + (f"{vs:.4f}" if vs is not None else "–")
+                     + f" | {r['seconds']:.2f} | {r['time_ratio']:.2f} |")
+    if cy:
+        lines += ["", f"Cycles, same scenes and size, against {CYCLES_REFERENCE} spp:", "",
+                  "| preset | samples | RMSE | seconds | x reference time |",
+                  "|---|---|---|---|---|"]
+        for r in cy:
+            lines.append(f"| {r['preset']} | {r['samples']} | {r['rmse']:.4f} | "
+                         f"{r['seconds']:.2f} | {r['time_ratio']:.3f} |")
+        _front_plot(fr, DOCS / "benchmarks" / "aqsis_front.png")
     (DOCS / "benchmarks").mkdir(parents=True, exist_ok=True)
     (DOCS / "benchmarks" / "aqsis.md").write_text("\n".join(lines) + "\n")
     (DOCS / "benchmarks" / "aqsis.json").write_text(json.dumps(

@@ -146,7 +146,9 @@ CONSTANT_SHADING = "constant_shading"
 #: differences; Du(u) rescales them (Aqsis takes forward differences at half weight under
 #: constant interpolation, centred ones under smooth: ``math/derivatives.h``). Centred
 #: differences can overshoot a step, so the results are clamped: masks to 0..1, colours to
-#: >= 0.
+#: >= 0. The terrain shader centres its colour AOV (and Ci under constant interpolation) so;
+#: its masks are computed for the micropolygon directly (:data:`COVER_HEADER`), since
+#: centring a mask after the fact undershoots where it steps within a micropolygon.
 CENTRE_FUNCTIONS = [
     f"{kind} rtc_centre_{name}({kind} x)\n"
     "{\n"
@@ -159,6 +161,91 @@ CENTRE_FUNCTIONS = [
     for kind, name, clamp in (
         ("float", "mask", "clamp(y, 0, 1)"),
         ("color", "colour", "color(max(comp(y, 0), 0), max(comp(y, 1), 0), max(comp(y, 2), 0))"))]
+
+
+#: The crossovers filtered over a micropolygon (RenderMan's analytic antialiasing). Aqsis
+#: shades a grid's vertices and keeps one value a micropolygon for an AOV (or interpolates
+#: between the vertices for Ci), so ``step`` puts a hard edge anywhere within half a
+#: micropolygon of where it lies, and a crossover narrower than a micropolygon likewise;
+#: Cycles evaluates both at every sample. With the argument taken as linear across the
+#: micropolygon (its changes a, b over one micropolygon in u and v, from the grid's
+#: differences rescaled by Du(u) as in :data:`CENTRE_FUNCTIONS`), a hard step becomes the share
+#: of a micropolygon-sized box where x >= edge (the distribution function of the a + b-wide
+#: trapezoid), a smooth one its mean over a box of the same variance. Each returns that box
+#: centred on the vertex (Ci) and puts into ``share`` the box of the micropolygon the vertex
+#: starts (its AOV: the argument moved half a micropolygon in u and v, exact for a linear
+#: argument). Branch-free, one user-function call a statement (Aqsis 1.8 traps: a varying
+#: ``if`` in an inlined function called under another's ``if`` went wrong here). Where the argument does not change across the micropolygon (the
+#: smooth one: by less than 1e-3 of its band), or du = dv = 0 (point shading), both values are
+#: ``step`` and ``smoothstep`` at the vertex.
+COVER_HEADER = [
+    "",
+    "/* The crossovers filtered over a micropolygon, the argument taken as linear across it",
+    " * (fu, fv: its change over one micropolygon in u and v). Each returns the filter centred",
+    " * on the vertex (for Ci, which Aqsis interpolates between vertices) and puts into",
+    " * share the one over the micropolygon the vertex starts (an AOV's value). Both are",
+    " * step(edge, x) and smoothstep(lower, upper, x) where the micropolygon has no size. */"]
+#: The hard step's, with :data:`COVER_HEADER`.
+STEP_COVER_FUNCTIONS = [
+    "float rtc_ramp_integral(float q)",
+    "{",
+    "    float c = clamp(q, 0, 1);",
+    "    return 0.5 * c * c + max(q - 1, 0);",
+    "}",
+    "",
+    "/* The share of a box where f >= 0 for f linear across it, changing by wide and narrow",
+    " * (wide >= narrow > 0) along its sides and f at its centre. */",
+    "float rtc_trapezoid(float f; float wide; float narrow)",
+    "{",
+    "    float h = 0.5 * (wide + narrow);",
+    "    float fc = clamp(f, -h, h);",
+    "    float g_hi = rtc_ramp_integral((fc + h) / wide);",
+    "    float g_lo = rtc_ramp_integral((fc + h - narrow) / wide);",
+    "    return clamp(wide / narrow * (g_hi - g_lo), 0, 1);",
+    "}",
+    "",
+    "/* step(edge, x) over the micropolygon. */",
+    "float rtc_step_cover(float edge; float x; output float share)",
+    "{",
+    "    float f = x - edge;",
+    "    float fu = Du(f) * du / max(Du(u), 1e-12);",
+    "    float fv = Dv(f) * dv / max(Dv(v), 1e-12);",
+    "    float wide = max(max(abs(fu), abs(fv)), 1e-9);",
+    "    float narrow = max(min(abs(fu), abs(fv)), 1e-3 * wide);",
+    "    float sized = step(1e-9, max(abs(fu), abs(fv)));",
+    "    share = mix(step(0, f), rtc_trapezoid(f + 0.5 * (fu + fv), wide, narrow), sized);",
+    "    return mix(step(0, f), rtc_trapezoid(f, wide, narrow), sized);",
+    "}",
+    ""]
+#: The smooth crossover's.
+SMOOTH_COVER_FUNCTIONS = [
+    "float rtc_smooth_integral(float q)",
+    "{",
+    "    float c = clamp(q, 0, 1);",
+    "    return c * c * c - 0.5 * c * c * c * c + max(q - 1, 0);",
+    "}",
+    "",
+    "/* smoothstep(0, 1, ramp) averaged over a box w wide around ramp (w >= 1e-3). */",
+    "float rtc_smooth_box(float ramp; float w)",
+    "{",
+    "    float rc = clamp(ramp, -0.5 * w, 1 + 0.5 * w);",
+    "    float g_hi = rtc_smooth_integral(rc + 0.5 * w);",
+    "    float g_lo = rtc_smooth_integral(rc - 0.5 * w);",
+    "    return clamp((g_hi - g_lo) / w, 0, 1);",
+    "}",
+    "",
+    "/* smoothstep(lower, upper, x) over the micropolygon. */",
+    "float rtc_smooth_cover(float lower; float upper; float x; output float share)",
+    "{",
+    "    float ramp = (x - lower) / (upper - lower);",
+    "    float ru = Du(ramp) * du / max(Du(u), 1e-12);",
+    "    float rv = Dv(ramp) * dv / max(Dv(v), 1e-12);",
+    "    float wr = sqrt(ru * ru + rv * rv);",
+    "    float w = max(wr, 1e-3);",
+    "    float sized = step(1e-3, wr);",
+    "    share = mix(smoothstep(0, 1, ramp), rtc_smooth_box(ramp + 0.5 * (ru + rv), w), sized);",
+    "    return mix(smoothstep(0, 1, ramp), rtc_smooth_box(ramp, w), sized);",
+    "}"]
 
 
 def aov_mask_names(symbols) -> list:
@@ -572,6 +659,7 @@ def _mask_params(lp: LayerPlan) -> list[str]:
         params.append("float " + ", ".join(floats))
     if any(t.quantity == "aspect" for t in lp.mask_terms):
         params.append("normal Nsh")
+    params.append("output float share")
     return params
 
 
@@ -639,6 +727,12 @@ def _resolve_h(plan, symbols, feat, head) -> str:
         if feat.crossover:
             out.append('#include "turbulence.h"')
         out += _field_functions(feat)
+        terms = [t for lp in plan.layers for t in lp.mask_terms]
+        out += COVER_HEADER
+        if any(t.hard for t in terms):
+            out += STEP_COVER_FUNCTIONS
+        if not all(t.hard for t in terms):
+            out += SMOOTH_COVER_FUNCTIONS
         if feat.slope:
             out += ["",
                     "/* Slope in degrees (Deviation 1): degrees(acos(clamp(|n_up|, 0, 1))) of the unbumped",
@@ -663,10 +757,11 @@ def _resolve_h(plan, symbols, feat, head) -> str:
             if lp.crossover is not None:
                 out.append(f"    float rn = {_turbulence_call('Psh', m + '_CROSS', m + '_CROSS_OFFSET', _baked_prefix(feat, lp, 4))};")
                 rn = " + rn"
-            names = []
+            names, centred = [], []
             for term in lp.mask_terms:
                 key = f"{m}_{_TERM_MACRO[term.kind]}"
                 var = "m_" + term.kind
+                cvar = "mc_" + term.kind
                 x = _term_x(term)
                 if term.quantity == "aspect":
                     out.append(f"    float {x} = rtc_aspect_distance(Nsh, {key}_SIN, {key}_COS);")
@@ -674,14 +769,18 @@ def _resolve_h(plan, symbols, feat, head) -> str:
                 if rn and _scaled_noise(term):
                     trn = f" + rn * {key}_NOISE_SCALE"
                 if term.hard:
-                    expr = f"step({key}_EDGE{trn}, {x})"
+                    expr = f"rtc_step_cover({key}_EDGE{trn}, {x}, {cvar})"
                 else:
-                    expr = f"smoothstep({key}_LOWER{trn}, {key}_UPPER{trn}, {x})"
-                if not term.rising:
-                    expr = f"1 - {expr}"
-                out.append(f"    float {var} = {expr};")
+                    expr = f"rtc_smooth_cover({key}_LOWER{trn}, {key}_UPPER{trn}, {x}, {cvar})"
+                out.append(f"    float {cvar};")
+                if term.rising:
+                    out.append(f"    float {var} = {expr};")
+                else:
+                    out += [f"    float {var} = 1 - {expr};", f"    {cvar} = 1 - {cvar};"]
                 names.append(var)
-            out += [f"    return {' * '.join(names)};", "}"]
+                centred.append(cvar)
+            out += [f"    share = {' * '.join(centred)};",
+                    f"    return {' * '.join(names)};", "}"]
     out += ["", f"#endif /* {g} */", ""]
     return "\n".join(out)
 
@@ -693,7 +792,7 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
                   " * colour; result = mix(result, lit_L, M_eff) with M_eff = M_L times its ancestors'",
                   " * masks (spec 4.4). Parameters: each layer's Ka, Kd and the colours it mixes, with",
                   " * the setting.h values as defaults (the RIB passes the same values). */",
-                  *CENTRE_FUNCTIONS,
+                  CENTRE_FUNCTIONS[1],    # rtc_centre_colour (the masks' AOVs are centred as computed)
                   f"surface {SHADER_NAME}("]
     decls = [f"    {p.type} {p.name} = {p.rsl_default()}" for p in params]
     decls.append(f"    float {CONSTANT_SHADING} = 0")
@@ -713,7 +812,7 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
         out.append("    normal Nup = faceforward(normalize(Ng), I);")
     if feat.plain_normal:
         out.append("    normal Nf = faceforward(normalize(N), I);")
-    eff = {}
+    eff, eff_centred = {}, {}
     for lp, sym in zip(plan.layers, symbols):
         i = sym.ident
         m = sym.macro
@@ -724,15 +823,19 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
         out += ["", f"    /* Layer {lp.index} \"{comment_text(lp.name)}\" ({what}) */"]
         if not lp.is_root:
             parent_eff = eff.get(lp.parent)
-            own = None
             if lp.mask_terms:
-                own = f"rtc_mask_{i}(" + ", ".join(_mask_args(lp)) + ")"
-            if own is not None:
-                expr = own if parent_eff is None else f"{own} * {parent_eff}"
-                out.append(f"    float M_{i} = {expr};")
+                own = f"rtc_mask_{i}(" + ", ".join(_mask_args(lp) + [f"Mc_{i}"]) + ")"
+                out.append(f"    float Mc_{i};")
+                if parent_eff is None:
+                    out.append(f"    float M_{i} = {own};")
+                else:
+                    out += [f"    float M_{i} = {own} * {parent_eff};",
+                            f"    Mc_{i} = Mc_{i} * {eff_centred[lp.parent]};"]
                 eff[lp.index] = f"M_{i}"
+                eff_centred[lp.index] = f"Mc_{i}"
             else:
                 eff[lp.index] = parent_eff
+                eff_centred[lp.index] = eff_centred.get(lp.parent)
         if lp.constant_colour:
             colour = f"c1_{i}"
         else:
@@ -760,17 +863,14 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
             out.append(f"    {AOV_MASK_PREFIX}{i} = 1;")
         else:
             out.append(f"    result = mix(result, {lit}, {eff[lp.index]});")
-            out.append(f"    {AOV_MASK_PREFIX}{i} = {eff[lp.index]};")
+            out.append(f"    {AOV_MASK_PREFIX}{i} = {eff_centred[lp.index]};"
+                       "  /* over the micropolygon this vertex starts */")
     out += ["", "    Oi = Os;", "    Ci = Oi * result;",
             "    /* Aqsis keeps these from a micropolygon's first vertex: moved to its centre */",
             f"    if ({CONSTANT_SHADING} != 0) {{",
             "        Ci = rtc_centre_colour(Ci);",
             "    }",
             f"    {AOV_LINEAR} = rtc_centre_colour(result);"]
-    for lp, sym in zip(plan.layers, symbols):
-        if eff.get(lp.index) is not None:
-            name = f"{AOV_MASK_PREFIX}{sym.ident}"
-            out.append(f"    {name} = rtc_centre_mask({name});")
     out += ["}", ""]
     return "\n".join(out)
 

@@ -1822,11 +1822,19 @@ class Evaluator:
         return self.globals["Ci"].data, self.globals["Oi"].data
 
     def call(self, name, *args):
-        """Call a user function with numpy (or Val) arguments; return the numpy result."""
+        """Call a user function with numpy (or Val) arguments; return the numpy result. Outside
+        :meth:`shade` it is point shading too: u, v, du and dv are 0."""
+        for g in ("u", "v", "du", "dv"):
+            self.globals.setdefault(g, _f(np.float32(0)))
         vals = [a if isinstance(a, Val) else (Val("s", a) if isinstance(a, str) else
                                               (_t(a) if np.ndim(a) and np.shape(a)[-1] == 3 else _f(a)))
                 for a in args]
-        return self.call_user(self.checked.functions[name], vals).data
+        f = self.checked.functions[name]
+        missing = f.params[len(vals):]               # trailing outputs the caller left out
+        if any(not q.output for q in missing):
+            raise RSLError(f"evaluator: {name}() needs {len(f.params)} arguments")
+        vals += [_f(_F32(0)) for _ in missing]
+        return self.call_user(f, vals).data
 
     # -- statements ---------------------------------------------------------------
     def lookup(self, name, env):
@@ -1940,7 +1948,14 @@ class Evaluator:
         if isinstance(e, Call):
             args = [self.eval(a, env) for a in e.args]
             if e.name in self.checked.functions:
-                return self.call_user(self.checked.functions[e.name], args)
+                f = self.checked.functions[e.name]
+                outputs = {}
+                result = self.call_user(f, args, outputs)
+                for k, p in enumerate(f.params):       # output arguments are variables
+                    if p.output:
+                        scope, old = self.lookup(e.args[k].name, env)
+                        scope[e.args[k].name] = self.convert(outputs[p.name], p.type)
+                return result
             return self.builtin(e.name, args)
         raise RSLError(f"evaluator: unsupported expression {type(e).__name__}")
 
@@ -1960,15 +1975,19 @@ class Evaluator:
         r = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide}[op](x, y)
         return Val(kind, np.asarray(r, dtype=_F32))
 
-    def call_user(self, f: FunctionDef, args) -> Val:
+    def call_user(self, f: FunctionDef, args, outputs: dict | None = None) -> Val:
+        """Run ``f``; the final values of its output parameters go into ``outputs``."""
         scope = {}
         for p, a in zip(f.params, args):
             scope[p.name] = self.convert(a, p.type)
         try:
             self.exec_block(f.body, [scope])
+            result = Val("f", _F32(0))
         except _Return as r:
-            return self.convert(r.value, f.return_type)
-        return Val("f", _F32(0))
+            result = self.convert(r.value, f.return_type)
+        if outputs is not None:
+            outputs.update({p.name: scope[p.name] for p in f.params if p.output})
+        return result
 
     # -- built-ins ---------------------------------------------------------------------
     def builtin(self, name, args) -> Val:

@@ -3,8 +3,8 @@ export's setting for matching Cycles (``--match-cycles``: ShadingRate 0.05, 12×
 the noise baked).
 
 The default scene at 160×100: Cycles (64 spp, shader AOVs) and Aqsis (``Display "+…"`` of the
-shader's mask outputs, moved to their micropolygons' centres: docs/aqsis.md "Aqsis 1.8.4
-traps") from the same camera; IoU of mask > 0.5 over the terrain's pixels. The difference is
+shader's mask outputs, each its micropolygon's share: docs/aqsis.md "Crossovers filtered
+over a micropolygon") from the same camera; IoU of mask > 0.5 over the terrain's pixels. The difference is
 along the layers' edges, where a pixel's mask is the band's share of the ground it covers.
 Needs Aqsis and the bpy module; skips with how to get them.
 """
@@ -31,11 +31,13 @@ TOOLS = aqsis.find_aqsis()
 pytestmark = [pytest.mark.render,
               pytest.mark.skipif(TOOLS is None, reason=f"Aqsis is not installed: {aqsis.HOW_TO_GET}")]
 
-#: Each layer's IoU at ShadingRate 1 (RenderMan's usual; measured 0.927–0.961, and 0.838–0.881
-#: before the AOVs were moved to their micropolygons' centres) ...
+#: Each layer's IoU at ShadingRate 1 (RenderMan's usual; measured 0.946–0.968 with the
+#: crossovers filtered over the micropolygon, 0.927–0.961 before, and 0.838–0.881 before the
+#: AOVs were moved to their micropolygons' centres) ...
 MIN_IOU_USUAL = 0.91
-#: ... and with the matching setting (measured 0.989–0.993 at 160×100 with ShadingRate 0.05,
-#: 12×12 samples and Cycles' masks at the surface's point; 0.976–0.988 at ShadingRate 0.1 with
+#: ... and with the matching setting (measured 0.991–0.993 at 160×100 with ShadingRate 0.05,
+#: 12×12 samples, Cycles' masks at the surface's point and the filtered crossovers; 0.989–0.993
+#: without the filtering; 0.976–0.988 at ShadingRate 0.1 with
 #: 4×4, 0.968–0.983 with the old ShadingRate 0.03 constant and uncentred AOVs).
 MIN_IOU_MATCHED = 0.98
 

@@ -3,8 +3,9 @@
 Aqsis 1.8 stores an output variable (an AOV such as a layer's mask) from a micropolygon's
 first grid vertex, its lowest (u, v) corner, under either ShadingInterpolation, and Ci from
 it too under "constant": the picture of such a value is shifted by half a micropolygon.
-``modules.CENTRE_FUNCTIONS`` (what the terrain shader applies to its AOVs, and to Ci under
-constant interpolation) moves the value to the micropolygon's centre. A square patch filling
+``modules.CENTRE_FUNCTIONS`` (what the terrain shader applies to its colour AOV, and to Ci
+under constant interpolation; its masks are computed for the micropolygon directly,
+``test_aqsis_step_cover.py``) moves the value to the micropolygon's centre. A square patch filling
 an orthographic frame has s = 0 … 1 across it and t = 0 … 1 down it, so a pixel's unbiased
 value is s or t at its centre; at ShadingRate 16 (micropolygons of about 4 × 4 pixels) the raw
 AOV is pixels off and the centred one is not. Needs Aqsis; skips with how to get it.
@@ -17,6 +18,8 @@ import pytest
 
 from rtc_terrain.rsl_export import aqsis
 from rtc_terrain.rsl_export.modules import CENTRE_FUNCTIONS, CONSTANT_SHADING
+
+from aqsis_patch import patch_rib
 
 oiio = pytest.importorskip("OpenImageIO")
 TOOLS = aqsis.find_aqsis()
@@ -47,28 +50,8 @@ AOVS = ("out_raw_s", "out_s", "out_t")
 
 def _rib(interpolation: str) -> str:
     constant = 1 if interpolation == "constant" else 0
-    displays = "".join(f'  Declare "{n}" "varying float"\n'
-                       f'  Display "+{n}.exr" "exr" "{n}" "quantize" [0 0 0 0] '
-                       '"string exrpixeltype" ["float"]\n' for n in AOVS)
-    return f"""FrameBegin 1
-  Format {SIZE} {SIZE} 1
-  PixelSamples 4 4
-  PixelFilter "box" 1 1
-  Exposure 1 1
-  Quantize "rgba" 0 0 0 0
-  Hider "hidden" "jitter" [0]
-  ShadingRate 16
-  ShadingInterpolation "{interpolation}"
-  Display "ci.exr" "exr" "rgb" "quantize" [0 0 0 0] "string exrpixeltype" ["float"]
-{displays}  Projection "orthographic"
-  ScreenWindow -1 1 -1 1
-  WorldBegin
-    Translate 0 0 5
-    Surface "rtc_ramp" "float {CONSTANT_SHADING}" [{constant}]
-    Patch "bilinear" "P" [-1 1 0  1 1 0  -1 -1 0  1 -1 0]
-  WorldEnd
-FrameEnd
-"""
+    return patch_rib(f'"rtc_ramp" "float {CONSTANT_SHADING}" [{constant}]', AOVS, SIZE,
+                     interpolation=interpolation, options='  Hider "hidden" "jitter" [0]\n')
 
 
 def _read(path) -> np.ndarray:

@@ -45,7 +45,7 @@ _F32 = np.float32
 #: The built-ins the exported modules may call (each is in rsl_parser.BUILTINS too).
 EXPECTED_BUILTINS = {"noise", "abs", "smoothstep", "step", "mix", "normalize", "calculatenormal",
                      "faceforward", "ambient", "diffuse", "transform", "ntransform", "acos",
-                     "degrees", "clamp", "zcomp", "max", "comp", "Du", "Dv"}
+                     "degrees", "clamp", "zcomp", "max", "min", "comp", "sqrt", "Du", "Dv"}
 
 
 # --------------------------------------------------------------------------
@@ -274,8 +274,9 @@ def test_export_writes_the_modules_and_they_check(tmp_path):
         "terrain_shader.sl", "setting.h", "turbulence.h", "colour.h", "bump_mapping.h",
         "resolve_function.h"]
     assert list(c.functions) == ["rtc_turbulence", "rtc_lit", "rtc_colour_Base", "rtc_colour_Rock",
-                                 "rtc_colour_Snow", "rtc_bump", "rtc_slope_degrees", "rtc_mask_Rock",
-                                 "rtc_mask_Snow", "rtc_centre_mask", "rtc_centre_colour"]
+                                 "rtc_colour_Snow", "rtc_bump", "rtc_smooth_integral",
+                                 "rtc_smooth_box", "rtc_smooth_cover", "rtc_slope_degrees",
+                                 "rtc_mask_Rock", "rtc_mask_Snow", "rtc_centre_colour"]
     for name in MODULE_FILES:
         head = text(out, name)[:600]
         assert f"RTC Terrain {rtc_version()} " in head
@@ -293,10 +294,12 @@ def test_every_call_is_defined_earlier_or_a_builtin(tmp_path):
             if caller in c.functions:
                 assert order.index(callee) < order.index(caller), (caller, callee)
     used = {callee for _, callee, b in c.calls if b}
-    assert used == EXPECTED_BUILTINS - {"step"}               # no zero-width crossover here
+    assert used == EXPECTED_BUILTINS - {"min"}                # no zero-width crossover here
+    assert "rtc_step_cover" not in c.functions
     tree = checked(export(tmp_path, tree_scene(), name="tree")[0])
     assert {callee for _, callee, b in tree.calls if b} <= EXPECTED_BUILTINS
-    assert tree.called("step") == 2
+    # the tree's two hard steps, filtered over the micropolygon
+    assert tree.called("rtc_step_cover") == 2 and tree.calls_in("rtc_step_cover").count("Du") == 2
 
 
 def test_every_shader_parameter_is_read_with_its_type(tmp_path):
@@ -526,7 +529,7 @@ def test_crossover_noise_off_emits_no_crossover_turbulence(tmp_path):
     assert "rtc_turbulence" in c.calls_in("rtc_mask_Snow")
     s = text(out, "setting.h")
     assert "L1_CROSS_" not in s and "L2_CROSS_FREQ" in s
-    assert "float rtc_mask_Rock(float height, slope)" in text(out, "resolve_function.h")
+    assert "float rtc_mask_Rock(float height, slope; output float share)" in text(out, "resolve_function.h")
 
 
 def test_switched_off_limits_emit_no_test(tmp_path):
@@ -541,9 +544,9 @@ def test_switched_off_limits_emit_no_test(tmp_path):
     resolve = text(out, "resolve_function.h")
     assert "MIN_SLOPE" not in text(out, "setting.h").split("Layer 1")[1].split("Layer 2")[0]
     assert "L1_MIN_SLOPE" not in resolve and "L2_MAX_SLOPE" not in resolve
-    assert c.calls_in("rtc_mask_Rock").count("smoothstep") == 2         # min height, max slope
-    assert c.calls_in("rtc_mask_Snow").count("smoothstep") == 1         # min height only
-    assert "float rtc_mask_Snow(point Psh; float height)" in resolve
+    assert c.calls_in("rtc_mask_Rock").count("rtc_smooth_cover") == 2   # min height, max slope
+    assert c.calls_in("rtc_mask_Snow").count("rtc_smooth_cover") == 1   # min height only
+    assert "float rtc_mask_Snow(point Psh; float height; output float share)" in resolve
     # a scene with no slope limit at all computes no slope
     for layer in root.children:
         layer.conditions.use_min_slope = layer.conditions.use_max_slope = False
@@ -564,10 +567,11 @@ def test_hard_step_for_zero_width_crossover(tmp_path):
     out, _, _ = export(tmp_path, tree_scene())
     c = checked(out)
     lichen = c.calls_in("rtc_mask_Lichen")
-    assert lichen.count("step") == 2 and "smoothstep" not in lichen
+    assert lichen.count("rtc_step_cover") == 2 and "rtc_smooth_cover" not in lichen
     resolve = text(out, "resolve_function.h")
-    assert "step(L2_MIN_HEIGHT_EDGE, height)" in resolve
-    assert "1 - step(L2_MAX_SLOPE_EDGE, slope)" in resolve
+    assert "rtc_step_cover(L2_MIN_HEIGHT_EDGE, height, mc_min_height)" in resolve
+    assert "1 - rtc_step_cover(L2_MAX_SLOPE_EDGE, slope, mc_max_slope)" in resolve
+    assert "mc_max_slope = 1 - mc_max_slope;" in resolve
 
 
 def test_one_colour_layer_has_no_colour_turbulence(tmp_path):
@@ -588,7 +592,7 @@ def test_a_minimal_scene_emits_no_turbulence_at_all(tmp_path):
     root = Layer("Plain", colours=[(0.4, 0.4, 0.4)] * 4, bump=BumpParams(False))
     out, _, _ = export(tmp_path, make_scene(root))
     c = checked(out)
-    assert list(c.functions) == ["rtc_lit", "rtc_centre_mask", "rtc_centre_colour"]
+    assert list(c.functions) == ["rtc_lit", "rtc_centre_colour"]
     assert c.called("noise") == 0
     assert "float rtc_turbulence" not in text(out, "turbulence.h")
 
@@ -596,10 +600,12 @@ def test_a_minimal_scene_emits_no_turbulence_at_all(tmp_path):
 def test_effective_masks_follow_the_tree(tmp_path):
     out, _, _ = export(tmp_path, tree_scene())
     sl = text(out, "terrain_shader.sl")
-    assert "float M_Rock = rtc_mask_Rock(Psh, height, slope);" in sl
-    assert "float M_Lichen = rtc_mask_Lichen(height, slope) * M_Rock;" in sl      # grandchild
+    assert "float M_Rock = rtc_mask_Rock(Psh, height, slope, Mc_Rock);" in sl
+    assert "float M_Lichen = rtc_mask_Lichen(height, slope, Mc_Lichen) * M_Rock;" in sl  # grandchild
+    assert "Mc_Lichen = Mc_Lichen * Mc_Rock;" in sl           # the AOV: over the micropolygon
+    assert "out_eff_Lichen = Mc_Lichen;" in sl
     assert "result = mix(result, rtc_lit(c1_Stain, Nf, Ka_Stain, Kd_Stain), M_Rock);" in sl
-    assert "float M_Snow = rtc_mask_Snow(height, slope);" in sl
+    assert "float M_Snow = rtc_mask_Snow(height, slope, Mc_Snow);" in sl
     order = [sl.index(f'/* Layer {i} "') for i in range(5)]
     assert order == sorted(order)                                                # pre-order
     root = Layer("Base", colours=[(0.1, 0.2, 0.3)] * 4, bump=BumpParams(False),

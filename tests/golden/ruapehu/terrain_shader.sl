@@ -15,15 +15,6 @@
  * colour; result = mix(result, lit_L, M_eff) with M_eff = M_L times its ancestors'
  * masks (spec 4.4). Parameters: each layer's Ka, Kd and the colours it mixes, with
  * the setting.h values as defaults (the RIB passes the same values). */
-float rtc_centre_mask(float x)
-{
-    float ku = du / max(Du(u), 1e-12);
-    float kv = dv / max(Dv(v), 1e-12);
-    float xv = Dv(x) * kv;
-    float y = x + 0.5 * (Du(x) * ku + xv) + 0.25 * Du(xv) * ku;
-    return clamp(y, 0, 1);
-}
-
 color rtc_centre_colour(color x)
 {
     float ku = du / max(Du(u), 1e-12);
@@ -71,18 +62,20 @@ surface terrain_shader(
     out_eff_Base = 1;
 
     /* Layer 1 "Rock" (child of "Base") */
-    float M_Rock = rtc_mask_Rock(Psh, height, slope);
+    float Mc_Rock;
+    float M_Rock = rtc_mask_Rock(Psh, height, slope, Mc_Rock);
     color Ct_Rock = rtc_colour_Rock(Psh, c1_Rock, c2_Rock, c3_Rock, c4_Rock);
     normal Nf_Rock = rtc_bump(P, Psh, Nup, L1_BUMP_SIZE, L1_BUMP_FREQ, L1_BUMP_AMP, L1_BUMP_OCTAVES, L1_BUMP_PERSISTENCE, L1_BUMP_OFFSET);
     result = mix(result, rtc_lit(Ct_Rock, Nf_Rock, Ka_Rock, Kd_Rock), M_Rock);
-    out_eff_Rock = M_Rock;
+    out_eff_Rock = Mc_Rock;  /* over the micropolygon this vertex starts */
 
     /* Layer 2 "Snow" (child of "Base") */
-    float M_Snow = rtc_mask_Snow(Psh, height, slope);
+    float Mc_Snow;
+    float M_Snow = rtc_mask_Snow(Psh, height, slope, Mc_Snow);
     color Ct_Snow = rtc_colour_Snow(Psh, c1_Snow, c2_Snow, c3_Snow, c4_Snow);
     normal Nf_Snow = rtc_bump(P, Psh, Nup, L2_BUMP_SIZE, L2_BUMP_FREQ, L2_BUMP_AMP, L2_BUMP_OCTAVES, L2_BUMP_PERSISTENCE, L2_BUMP_OFFSET);
     result = mix(result, rtc_lit(Ct_Snow, Nf_Snow, Ka_Snow, Kd_Snow), M_Snow);
-    out_eff_Snow = M_Snow;
+    out_eff_Snow = Mc_Snow;  /* over the micropolygon this vertex starts */
 
     Oi = Os;
     Ci = Oi * result;
@@ -91,6 +84,4 @@ surface terrain_shader(
         Ci = rtc_centre_colour(Ci);
     }
     out_linear = rtc_centre_colour(result);
-    out_eff_Rock = rtc_centre_mask(out_eff_Rock);
-    out_eff_Snow = rtc_centre_mask(out_eff_Snow);
 }
