@@ -57,7 +57,7 @@ from rtc_terrain.node_groups.bump import build_bump_group
 from rtc_terrain.node_groups.datablocks import (PREFIX, feed, get_or_create_material, link, new_node,
                          remove_unused_rtc_groups, rgba, socket, tag)
 from rtc_terrain.node_groups.four_colour import build_four_colour_group
-from rtc_terrain.node_groups.material import field_lookup, shading_point, smooth_normal
+from rtc_terrain.node_groups.material import field_lookup, mask_inputs
 from rtc_terrain.node_groups.resolve import QUANTITY_INPUTS, build_resolve_group, set_resolve_inputs
 from rtc_terrain.node_groups.terrain_inputs import build_terrain_inputs_group
 from rtc_terrain.node_groups.turbulence import build_turbulence_group, set_turbulence_inputs
@@ -107,11 +107,9 @@ class _Base:
         self.inputs = self.group_node(build_terrain_inputs_group(), f"{PREFIX}Terrain Inputs",
                                       (-1800.0, 0.0))
         self.ti = self.inputs.outputs
-        # the masks' point and normal, as the shipped material (material.surface_point)
-        self.position, self.height = shading_point(self.plan, self.ti, self.node,
-                                                   (-1800.0, -1700.0))
-        self.normal, self.slope = smooth_normal(self.plan, self.ti, self.node, (-1800.0, -700.0),
-                                                self.position)
+        # the masks' point and normal, as the shipped material's
+        self.position, self.height, self.normal, self.slope = mask_inputs(
+            self.plan, self.ti, self.node, -1800.0)
 
     def turbulence(self, index, role, tp: TurbulencePlan, y):
         """At the masks' point for the crossover noise ("Cross T"), else at the hit point, as

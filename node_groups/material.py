@@ -153,7 +153,7 @@ class _Builder:
         feed(self.tree, target, value)
 
     def turbulence(self, lp: LayerPlan, slot: int, tp, role: str, location):
-        """Turbulence ``tp`` at the shading point: the masks' (:func:`shading_point`) for the
+        """Turbulence ``tp`` at the shading point: the masks' (:func:`mask_inputs`) for the
         crossover noise, the mesh's hit point for colour and bump, which do not need the
         surface's exact point (and the Bump node evaluates its input three times)."""
         g = self.groups.get(turbulence_group_name(tp.octaves), build_turbulence_group, tp.octaves)
@@ -188,10 +188,8 @@ class _Builder:
         g = self.groups.get(TERRAIN_INPUTS_GROUP, build_terrain_inputs_group)
         self.inputs = self.group_node(g, f"{PREFIX}Terrain Inputs", (_X_INPUTS, 0.0))
         ti = self.inputs.outputs
-        self.position, self.height = shading_point(self.plan, ti, self.node, (_X_INPUTS, -1700.0),
-                                                   self.on_surface)
-        self.normal, self.slope = smooth_normal(self.plan, ti, self.node, (_X_INPUTS, -700.0),
-                                                self.position)
+        self.position, self.height, self.normal, self.slope = mask_inputs(
+            self.plan, ti, self.node, _X_INPUTS, self.on_surface)
         self.aov("rtc_pos", self.position, "COLOR")
         self.aov("rtc_nrm", self.normal, "COLOR")
         self.aov("rtc_height", self.height, "VALUE")
@@ -420,14 +418,18 @@ def _texel_value(make_node, name, image, grid, position, location, interpolation
     return sep.outputs[0]
 
 
-def shading_point(plan: ScenePlan, inputs, make_node, location, on_surface: bool = True):
-    """(position, height) sockets the layers' masks read: the hit point moved onto the
-    B-spline surface (:func:`surface_point`, nodes at ``location``) where ``plan.surface_grid``
-    is set and ``on_surface``, else the Terrain Inputs group's (``inputs``: that group node's
-    outputs)."""
+def mask_inputs(plan: ScenePlan, inputs, make_node, x: float, on_surface: bool = True):
+    """(position, height, normal, slope) sockets the layers' masks read (``inputs``: the
+    Terrain Inputs group node's outputs; nodes from node-editor column ``x``). Where
+    ``plan.surface_grid`` is set: the hit point moved onto the B-spline surface
+    (:func:`surface_point`, unless not ``on_surface``) and the surface's normal there
+    (:func:`smooth_normal`); else the Terrain Inputs'."""
     if plan.surface_grid is None or not on_surface:
-        return inputs["Position"], inputs["Height"]
-    return surface_point(plan, inputs, make_node, location)
+        position, height = inputs["Position"], inputs["Height"]
+    else:
+        position, height = surface_point(plan, inputs, make_node, (x, -1700.0))
+    return (position, height) + tuple(smooth_normal(plan, inputs, make_node, (x, -700.0),
+                                                    position))
 
 
 def smooth_normal(plan: ScenePlan, inputs, make_node, location, position=None):
@@ -787,6 +789,6 @@ def declare_aovs(view_layer, material) -> list[str]:
 
 
 __all__ = ["build_terrain_material", "declare_aovs", "rebuild_report", "layer_node_name",
-           "aov_node_name", "shading_point", "smooth_normal", "surface_normal",
+           "aov_node_name", "mask_inputs", "smooth_normal", "surface_normal",
            "surface_point", "surface_step", "GRAZING", "SECANT_MAX", "SECANT_REACH",
            "SHADINGS"]

@@ -757,7 +757,7 @@ def _resolve_h(plan, symbols, feat, head) -> str:
             if lp.crossover is not None:
                 out.append(f"    float rn = {_turbulence_call('Psh', m + '_CROSS', m + '_CROSS_OFFSET', _baked_prefix(feat, lp, 4))};")
                 rn = " + rn"
-            names, centred = [], []
+            names, shares = [], []
             for term in lp.mask_terms:
                 key = f"{m}_{_TERM_MACRO[term.kind]}"
                 var = "m_" + term.kind
@@ -778,8 +778,8 @@ def _resolve_h(plan, symbols, feat, head) -> str:
                 else:
                     out += [f"    float {var} = 1 - {expr};", f"    {cvar} = 1 - {cvar};"]
                 names.append(var)
-                centred.append(cvar)
-            out += [f"    share = {' * '.join(centred)};",
+                shares.append(cvar)
+            out += [f"    share = {' * '.join(shares)};",
                     f"    return {' * '.join(names)};", "}"]
     out += ["", f"#endif /* {g} */", ""]
     return "\n".join(out)
@@ -792,7 +792,7 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
                   " * colour; result = mix(result, lit_L, M_eff) with M_eff = M_L times its ancestors'",
                   " * masks (spec 4.4). Parameters: each layer's Ka, Kd and the colours it mixes, with",
                   " * the setting.h values as defaults (the RIB passes the same values). */",
-                  CENTRE_FUNCTIONS[1],    # rtc_centre_colour (the masks' AOVs are centred as computed)
+                  CENTRE_FUNCTIONS[1],    # rtc_centre_colour (the masks' AOVs: each micropolygon's share)
                   f"surface {SHADER_NAME}("]
     decls = [f"    {p.type} {p.name} = {p.rsl_default()}" for p in params]
     decls.append(f"    float {CONSTANT_SHADING} = 0")
@@ -812,7 +812,7 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
         out.append("    normal Nup = faceforward(normalize(Ng), I);")
     if feat.plain_normal:
         out.append("    normal Nf = faceforward(normalize(N), I);")
-    eff, eff_centred = {}, {}
+    eff, eff_share = {}, {}
     for lp, sym in zip(plan.layers, symbols):
         i = sym.ident
         m = sym.macro
@@ -830,12 +830,12 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
                     out.append(f"    float M_{i} = {own};")
                 else:
                     out += [f"    float M_{i} = {own} * {parent_eff};",
-                            f"    Mc_{i} = Mc_{i} * {eff_centred[lp.parent]};"]
+                            f"    Mc_{i} = Mc_{i} * {eff_share[lp.parent]};"]
                 eff[lp.index] = f"M_{i}"
-                eff_centred[lp.index] = f"Mc_{i}"
+                eff_share[lp.index] = f"Mc_{i}"
             else:
                 eff[lp.index] = parent_eff
-                eff_centred[lp.index] = eff_centred.get(lp.parent)
+                eff_share[lp.index] = eff_share.get(lp.parent)
         if lp.constant_colour:
             colour = f"c1_{i}"
         else:
@@ -863,7 +863,7 @@ def _shader_sl(plan, symbols, feat, params, head) -> str:
             out.append(f"    {AOV_MASK_PREFIX}{i} = 1;")
         else:
             out.append(f"    result = mix(result, {lit}, {eff[lp.index]});")
-            out.append(f"    {AOV_MASK_PREFIX}{i} = {eff_centred[lp.index]};"
+            out.append(f"    {AOV_MASK_PREFIX}{i} = {eff_share[lp.index]};"
                        "  /* over the micropolygon this vertex starts */")
     out += ["", "    Oi = Os;", "    Ci = Oi * result;",
             "    /* Aqsis keeps these from a micropolygon's first vertex: moved to its centre */",

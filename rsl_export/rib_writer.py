@@ -114,7 +114,7 @@ def pixel_samples(samples: int) -> int:
     return max(1, math.ceil(math.sqrt(max(1, int(samples))) - 1e-12))
 
 
-_per_axis = pixel_samples
+_per_axis = pixel_samples      # write_rib's parameter of that name hides the function there
 #: The per-axis PixelSamples an export may ask for (``--pixel-samples``).
 PIXEL_SAMPLES_RANGE = (1, 64)
 
