@@ -46,6 +46,8 @@ from rtc_terrain.node_groups.build import build_scene  # noqa: E402
 from rtc_terrain.node_groups.material import build_terrain_material, declare_aovs  # noqa: E402
 from rtc_terrain.rsl_export import aqsis  # noqa: E402
 from rtc_terrain.rsl_export.export import MATCHING_CYCLES, aov_names  # noqa: E402
+from rtc_terrain.rsl_export.pixel_filter import (DEFAULT_PIXEL_FILTER, aqsis_images,  # noqa: E402
+                                                 finish)
 from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, RIB_FILE  # noqa: E402
 from rtc_terrain.rtc_addon.renderman import export_renderman  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
@@ -125,33 +127,40 @@ def cycles_render(scene, samples: int, work: pathlib.Path, material=build_terrai
 
 def aqsis_render(scene, work: pathlib.Path, shading_rate: float = 1.0,
                  shading_interpolation: str = "smooth", noise_resolution: int | None = None,
-                 pixel_samples: int | None = None):
+                 pixel_samples: int | None = None, pixel_filter: str = DEFAULT_PIXEL_FILTER):
     """What ``export_renderman(..., render=True)`` renders (Cycles' sky baked for a physical
     sky, baked noise), exported once with AOVs: sRGB image, {layer index: mask}, render
-    seconds, export seconds and the export folder."""
+    seconds (with Cycles' pixel filter: Aqsis's and the filtering), export seconds and the
+    export folder."""
     from rtc_terrain.node_groups.world_bake import bake_world_latlong
     from rtc_terrain.rsl_export.export import export_scene
     from rtc_terrain.terrain_model.effects import plan_effects
     from rtc_terrain.terrain_model.terrain import load_terrain, plan_for
 
     out = work / (f"rsl-sr{shading_rate:g}-{shading_interpolation}-{noise_resolution or 'auto'}"
-                  f"-ps{pixel_samples or 'auto'}")
+                  f"-ps{pixel_samples or 'auto'}-{pixel_filter}")
     t0 = time.perf_counter()
     hm = load_terrain(scene)
     fx = plan_effects(scene, hm)
     sky = bake_world_latlong(scene, fx) if fx.sky is not None else None
     files = export_scene(scene, out, heightmap=hm, sky_image=sky, aovs=True,
                          shading_rate=shading_rate, shading_interpolation=shading_interpolation,
-                         noise_resolution=noise_resolution, pixel_samples=pixel_samples)
+                         noise_resolution=noise_resolution, pixel_samples=pixel_samples,
+                         pixel_filter=pixel_filter)
     export_s = time.perf_counter() - t0
     tools = aqsis.find_aqsis()
     aqsis.compile_shaders(tools, out, [f.name for f in files])
     plan = plan_for(scene, hm)
     aovs = aov_names(plan)
-    rendered = aqsis.render_rib(tools, out, RIB_FILE, [IMAGE_FILE] + [n + ".exr" for n in aovs])
+    outputs = [IMAGE_FILE] + [n + ".exr" for n in aovs]
+    rendered = aqsis.render_rib(tools, out, RIB_FILE, aqsis_images(outputs, pixel_filter))
+    t1 = time.perf_counter()
+    if pixel_filter == "cycles":
+        finish(out, outputs, (scene.image.width, scene.image.height))
+    seconds = rendered.seconds + (time.perf_counter() - t1)
     image = _read(out / IMAGE_FILE)[..., :3]
     masks = {lp.index: _read(out / f"{name}.exr")[..., 0] for lp, name in zip(plan.layers, aovs)}
-    return image, masks, rendered.seconds, export_s, out
+    return image, masks, seconds, export_s, out
 
 
 def iou(a: np.ndarray, b: np.ndarray, where: np.ndarray):
@@ -377,7 +386,8 @@ def write_report(agree, fr, res):
               "\"Against Cycles\": the Aqsis image against Cycles' reference, the agreement "
               "that refining Aqsis can reach. `--match-cycles` is ShadingRate "
               f"{MATCHING_CYCLES['shading_rate']:g} with {MATCHING_CYCLES['pixel_samples']}x"
-              f"{MATCHING_CYCLES['pixel_samples']}; the export's default is ShadingRate 1 "
+              f"{MATCHING_CYCLES['pixel_samples']} and Cycles' pixel filter (the front's "
+              "points all have Aqsis's Mitchell 2x2); the export's default is ShadingRate 1 "
               "with PixelSamples ceil(sqrt(samples)).", "",
               "![front](aqsis_front.png)", "",
               "| preset | ShadingRate | PixelSamples | RMSE | against Cycles | seconds | "
@@ -435,6 +445,9 @@ def main(argv=None):
         shutil.rmtree(work, ignore_errors=True)
     write_report(agree, fr, res)
     print(f"wrote {DOCS / 'benchmarks' / 'aqsis.md'}")
+    import report                      # the benchmark report's section 7 from aqsis.json
+    if report.refresh_renderman(DOCS / "benchmarks"):
+        print(f"wrote section 7 of {DOCS / 'benchmarks' / 'report.md'}")
     return 0
 
 

@@ -1,7 +1,7 @@
 """Turn the studies' JSON (``benchmarks/out/*.json``) into the report, its plots and the front.
 
     .venv/bin/python benchmarks/report.py [--out-dir benchmarks/out] [--docs docs/benchmarks]
-                                          [--front-only]
+                                          [--front-only] [--renderman-only]
 
 Writes ``<docs>/report.md``, ``<docs>/*.png`` and ``<docs>/front.json`` (the
 measured front that ``terrain_model/quality.py`` reads). bpy-free.
@@ -468,6 +468,107 @@ def quality_section(data, front) -> list:
     return lines
 
 
+
+# ---------------------------------------------------------------------------
+# 7. RenderMan (bench_aqsis.py's front, read from <docs>/aqsis.json)
+# ---------------------------------------------------------------------------
+
+RENDERMAN_START, RENDERMAN_END = "<!-- renderman:start -->", "<!-- renderman:end -->"
+#: The RMSE targets the section names the cheapest setting of each renderer for.
+RENDERMAN_TARGETS = (0.01, 0.005, 0.003)
+
+
+def _cheapest(points, target):
+    ok = [p for p in points if p["rmse"] <= target]
+    return min(ok, key=lambda p: p["seconds"]) if ok else None
+
+
+def _setting(p) -> str:
+    if p["renderer"] == "cycles":
+        return f"Cycles {p['samples']} spp"
+    return f"Aqsis ShadingRate {p['shading_rate']:g}, {p['pixel_samples']}×{p['pixel_samples']}"
+
+
+def renderman_section(docs: pathlib.Path) -> list:
+    """Section 7 from ``<docs>/aqsis.json`` (``benchmarks/bench_aqsis.py``): Aqsis's
+    ShadingRate × PixelSamples and Cycles' samples, RMSE against each renderer's own
+    reference and seconds, side by side; [] when the bench has not run."""
+    path = docs / "aqsis.json"
+    if not path.is_file():
+        return []
+    data = json.loads(path.read_text())
+    front = data.get("front") or []
+    if not front:
+        return []
+    presets = list(dict.fromkeys(p["preset"] for p in front))
+    L = [RENDERMAN_START, "## 7. RenderMan: what accuracy costs in Aqsis, beside Cycles", "",
+         f"From `benchmarks/bench_aqsis.py` ({data.get('machine', 'see aqsis.json')}; "
+         "[aqsis.md](aqsis.md) has the whole study, [../aqsis.md](../aqsis.md) the analysis). "
+         "Both renderers at the same size in the same run; RMSE of the 8-bit sRGB image "
+         "(OpenImageIO `compare`) against each renderer's own reference — Aqsis at "
+         "ShadingRate 0.03 with 16×16 pixel samples, Cycles at 1024 spp — and seconds of the "
+         "whole `aqsis` run (its shadow-map pass included) or of Cycles' render, wall clock.",
+         "", "![RenderMan front](aqsis_front.png)", ""]
+    for name in presets:
+        pts = [p for p in front if p["preset"] == name]
+        aq = [p for p in pts if p["renderer"] == "aqsis"]
+        cy = [p for p in pts if p["renderer"] == "cycles"]
+        rates = sorted({p["shading_rate"] for p in aq}, reverse=True)
+        ps = sorted({p["pixel_samples"] for p in aq})
+        L += [f"### {name}", "",
+              "| Aqsis ShadingRate | " + " | ".join(f"{n}×{n}" for n in ps) + " |",
+              "|---|" + "---|" * len(ps)]
+        for r in rates:
+            cells = []
+            for n in ps:
+                hit = [p for p in aq if p["shading_rate"] == r and p["pixel_samples"] == n]
+                cells.append(f"{hit[0]['rmse']:.4f} in {hit[0]['seconds']:.1f} s" if hit else "–")
+            L.append(f"| {r:g} | " + " | ".join(cells) + " |")
+        if cy:
+            L += ["", "| Cycles | " + " | ".join(f"{p['samples']} spp" for p in cy) + " |",
+                  "|---|" + "---|" * len(cy),
+                  "| RMSE in s | " + " | ".join(f"{p['rmse']:.4f} in {p['seconds']:.1f} s"
+                                                for p in cy) + " |"]
+        L.append("")
+        for target in RENDERMAN_TARGETS:
+            a, c = _cheapest(aq, target), _cheapest(cy, target)
+            say = lambda p: (f"{_setting(p)} ({p['rmse']:.4f} in {p['seconds']:.1f} s)"  # noqa: E731
+                             if p else "none measured")
+            L.append(f"- cheapest at RMSE ≤ {target:g}: {say(a)}; {say(c)}")
+        floor = min((p["rmse_vs_cycles"] for p in aq if p.get("rmse_vs_cycles") is not None),
+                    default=None)
+        if floor is not None:
+            L.append(f"- Aqsis against Cycles' 1024-spp reference: at best {floor:.4f} (the "
+                     "renderers' agreement, not Aqsis's own error; docs/aqsis.md)")
+        L.append("")
+    return L + [RENDERMAN_END]
+
+
+def splice_renderman(text: str, section: list) -> str:
+    """``text`` (a report) with its RenderMan section replaced by ``section``, or inserted
+    before "## Caveats" (at the end when there is none)."""
+    block = "\n".join(section)
+    if RENDERMAN_START in text and RENDERMAN_END in text:
+        head, rest = text.split(RENDERMAN_START, 1)
+        return head + block + rest.split(RENDERMAN_END, 1)[1]
+    if not section:
+        return text
+    at = text.find("## Caveats")
+    if at < 0:
+        return text.rstrip("\n") + "\n\n" + block + "\n"
+    return text[:at] + block + "\n\n" + text[at:]
+
+
+def refresh_renderman(docs: pathlib.Path) -> bool:
+    """Rewrite only section 7 of ``<docs>/report.md`` from ``<docs>/aqsis.json`` (what
+    ``bench_aqsis.py`` calls after its run); False when there is no report yet."""
+    report = docs / "report.md"
+    if not report.is_file():
+        return False
+    report.write_text(splice_renderman(report.read_text(), renderman_section(docs)))
+    return True
+
+
 def write_report(data, front, docs: pathlib.Path, quick: bool) -> str:
     L = []
     s = data.get("samples", {})
@@ -737,6 +838,9 @@ def write_report(data, front, docs: pathlib.Path, quick: bool) -> str:
 
     if front.get("presets"):
         L += quality_section(data, front) + [""]
+    section = renderman_section(docs)
+    if section:
+        L += section + [""]
     L += ["## Caveats", "",
           "- Reduced resolution: render times scale with the pixel count; the per-pixel error "
           "of a given sample count barely does, the denoiser's does (it has less context at "
@@ -757,7 +861,17 @@ def main(argv=None):
     ap.add_argument("--docs", type=pathlib.Path, default=ROOT / "docs" / "benchmarks")
     ap.add_argument("--front-only", action="store_true")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--renderman-only", action="store_true",
+                    help="rewrite only section 7 of report.md from aqsis.json "
+                         "(benchmarks/bench_aqsis.py's output)")
     args = ap.parse_args(argv)
+    if args.renderman_only:
+        if not refresh_renderman(args.docs):
+            print(f"report: no {args.docs / 'report.md'} to update: run benchmarks/run_all.py",
+                  file=sys.stderr)
+            return 2
+        print(f"wrote section 7 of {args.docs / 'report.md'}")
+        return 0
     data = load(args.out_dir)
     args.docs.mkdir(parents=True, exist_ok=True)
     front = build_front(data)

@@ -179,6 +179,7 @@ RENDER = Command("render", run_render, _render_arguments,
 def _export_rsl_arguments(p) -> None:
     from ..rsl_export.noise_bake import NOISE_MODES
     from ..rsl_export.export import MATCHING_CYCLES
+    from ..rsl_export.pixel_filter import PIXEL_FILTERS
     from ..rsl_export.rib_writer import SHADING_INTERPOLATIONS
 
     p.add_argument("scene", metavar="SCENE.toml", help="scene file")
@@ -206,6 +207,10 @@ def _export_rsl_arguments(p) -> None:
     p.add_argument("--pixel-samples", type=positive_int, default=None, metavar="N",
                    help="the picture's RenderMan PixelSamples, N x N a pixel (1..64; default "
                         "ceil(sqrt(image.samples)))")
+    p.add_argument("--pixel-filter", choices=PIXEL_FILTERS, default=None,
+                   help="mitchell (default): Aqsis's Mitchell 2x2; cycles: Cycles' "
+                        "Blackman-Harris 1.5 px, Aqsis rendering 4x finer with a box and "
+                        "--render filtering its *_x4.exr pictures down")
     p.add_argument("--match-cycles", action="store_true",
                    help="the settings at which the layers' edges agree closest with Cycles' "
                         "(" + ", ".join(f"--{k.replace('_', '-')} {v}"
@@ -217,14 +222,15 @@ def _export_rsl_arguments(p) -> None:
 
 
 def _quality_options(args) -> dict:
-    """shading_rate, shading_interpolation, noise_resolution, pixel_samples: the options
-    given, else ``--match-cycles``'s, else the export's defaults."""
+    """shading_rate, shading_interpolation, noise_resolution, pixel_samples, pixel_filter: the
+    options given, else ``--match-cycles``'s, else the export's defaults."""
     from ..rsl_export.export import MATCHING_CYCLES
+    from ..rsl_export.pixel_filter import DEFAULT_PIXEL_FILTER
     from ..rsl_export.rib_writer import DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE
 
     chosen = {"shading_rate": DEFAULT_SHADING_RATE,
               "shading_interpolation": DEFAULT_SHADING_INTERPOLATION, "noise_resolution": None,
-              "pixel_samples": None}
+              "pixel_samples": None, "pixel_filter": DEFAULT_PIXEL_FILTER}
     if args.match_cycles:
         chosen.update(MATCHING_CYCLES)
     for key in chosen:
@@ -239,11 +245,15 @@ def run_export_rsl(args) -> int:
     from ..rtc_addon.renderman import compile_hint, export_renderman
     from ..terrain_model.scene_io import load_scene
 
+    options = _quality_options(args)
     result = export_renderman(load_scene(args.scene), args.out, overwrite=args.overwrite,
                               decimate=args.decimate, render=args.render, noise=args.noise,
-                              progress=say, **_quality_options(args))
+                              progress=say, **options)
     if result.image is None:
         say(f"compile and render: {compile_hint(result.files)}")
+        if options["pixel_filter"] == "cycles":
+            say("aqsis then writes *_x4.exr pictures: --render filters them down with "
+                "Cycles' pixel filter into terrain.tiff")
     return 0
 
 

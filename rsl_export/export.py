@@ -38,6 +38,7 @@ from .modules import (AOV_LINEAR, MODULE_FILES, aov_mask_names, comment_text,
                       field_texture_files, layer_symbols, shader_parameters)
 from .rib_writer import (DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE,
                          PIXEL_SAMPLES_RANGE, RIB_FILE, SHADING_INTERPOLATIONS, write_rib)
+from .pixel_filter import DEFAULT_PIXEL_FILTER, PIXEL_FILTERS
 from .rsl_writer import ExportError, rtc_version, write_shader_modules
 from .texture_filter import presharpen
 from .noise_bake import (NOISE_MODES, RESOLUTION_RANGE, bake_resolution, bake_textures,
@@ -123,7 +124,8 @@ def _check_folder(out_dir: pathlib.Path, overwrite: bool) -> bool:
 def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx,
                sky_image=None, aovs=False, bake=None, displaced=None,
                shading_rate=DEFAULT_SHADING_RATE,
-               shading_interpolation=DEFAULT_SHADING_INTERPOLATION, pixel_samples=None) -> None:
+               shading_interpolation=DEFAULT_SHADING_INTERPOLATION, pixel_samples=None,
+               pixel_filter=DEFAULT_PIXEL_FILTER) -> None:
     symbols = layer_symbols(plan)
     if displaced is not None:
         write_heights_tiff(folder / HEIGHTS_TIFF, heightmap)
@@ -161,7 +163,8 @@ def _write_all(folder: pathlib.Path, scene, heightmap, plan, factor, version, fx
                   textures=[texture_files(n) for n in range(bake.textures if bake else 0)]
                   + [field_texture_files(q) for q in plan.fields],
                   displaced=displaced, shading_rate=shading_rate,
-                  shading_interpolation=shading_interpolation, pixel_samples=pixel_samples)
+                  shading_interpolation=shading_interpolation, pixel_samples=pixel_samples,
+                  pixel_filter=pixel_filter)
 
 
 def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
@@ -174,9 +177,9 @@ def _write_clouds(folder: pathlib.Path, scene, fx, version) -> None:
 
 
 def _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_resolution,
-                           pixel_samples=None):
+                           pixel_samples=None, pixel_filter=DEFAULT_PIXEL_FILTER):
     """One ExportError naming the option (and the panel field) for a bad ShadingRate,
-    ShadingInterpolation, noise resolution or PixelSamples."""
+    ShadingInterpolation, noise resolution, PixelSamples or pixel filter."""
     if isinstance(shading_rate, bool) or not (isinstance(shading_rate, (int, float))
                                               and math.isfinite(shading_rate) and shading_rate > 0):
         raise ExportError(out_dir, f"shading rate {shading_rate!r} is not a number > 0",
@@ -203,6 +206,11 @@ def _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_r
                           "ceil(sqrt(image.samples))",
                           panel_fix=f"set Pixel Samples to 0 (from the image's samples) or "
                                     f"{lo}..{hi}")
+    if pixel_filter not in PIXEL_FILTERS:
+        raise ExportError(out_dir, f"pixel filter {pixel_filter!r} is not one of "
+                          f"{', '.join(PIXEL_FILTERS)}",
+                          "use --pixel-filter mitchell (Aqsis's) or --pixel-filter cycles",
+                          panel_fix="choose the Mitchell or Cycles pixel filter")
 
 
 def _whole_in(value, lo: int, hi: int) -> bool:
@@ -213,11 +221,12 @@ def _whole_in(value, lo: int, hi: int) -> bool:
 
 #: The export's settings at which the layers' masks agree closest with Cycles' (``rtc
 #: export-rsl --match-cycles``): micropolygons a twentieth of a pixel, the noise baked at
-#: 2048 texels and 12×12 samples a pixel (Cycles' masks converge over its many samples), for
-#: about 3-7x Aqsis's time (docs/aqsis.md "Matching Cycles' masks"; constant interpolation
-#: measured no closer once the AOVs are centred).
+#: 2048 texels, 12×12 samples a pixel (Cycles' masks converge over its many samples) and
+#: Cycles' own pixel filter (``pixel_filter``: 4× finer with a box, Blackman-Harris after),
+#: for about 3-7x Aqsis's time (docs/aqsis.md "Matching Cycles' masks"; constant
+#: interpolation measured no closer once the AOVs are centred).
 MATCHING_CYCLES = {"shading_rate": 0.05, "shading_interpolation": "smooth",
-                   "noise_resolution": 2048, "pixel_samples": 12}
+                   "noise_resolution": 2048, "pixel_samples": 12, "pixel_filter": "cycles"}
 
 
 def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=None,
@@ -226,7 +235,8 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
                  shading_rate: float = DEFAULT_SHADING_RATE,
                  shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION,
                  noise_resolution: int | None = None,
-                 pixel_samples: int | None = None) -> list[pathlib.Path]:
+                 pixel_samples: int | None = None,
+                 pixel_filter: str = DEFAULT_PIXEL_FILTER) -> list[pathlib.Path]:
     """Write the scene's RSL modules and ``terrain.rib`` into ``out_dir``.
 
     Parameters
@@ -278,6 +288,11 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
         The picture's ``PixelSamples`` along each side of a pixel (1..64); default
         ceil(sqrt(image.samples)). 12 (``MATCHING_CYCLES``) brings the layers' masks nearer
         Cycles' converged ones for about 1.1-1.3× Aqsis's time.
+    pixel_filter : "mitchell" or "cycles"
+        ``mitchell`` (default): Aqsis's ``"mitchell" 2 2``, the nearest of its filters to
+        Cycles'; ``cycles``: the picture and the AOVs rendered 4× finer with a box into
+        ``*_x4.exr`` (uncompressed float), which ``pixel_filter.finish`` (``--render``)
+        filters with Cycles' Blackman-Harris 1.5 px to the scene's size.
 
     Returns
     -------
@@ -288,7 +303,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     out_dir = pathlib.Path(os.fspath(out_dir))
     validate_scene(scene)
     _check_picture_options(out_dir, shading_rate, shading_interpolation, noise_resolution,
-                           pixel_samples)
+                           pixel_samples, pixel_filter)
     factor = _check_decimate(decimate, out_dir)
     _check_folder(out_dir, overwrite)
     hm = _as_heightmap(heightmap, scene)
@@ -316,7 +331,7 @@ def export_scene(scene: Scene, out_dir, *, overwrite: bool = False, heightmap=No
     with atomic_folder(out_dir, overwrite, error=ExportError) as tmp:
         try:
             _write_all(tmp, scene, hm, plan, factor, version, fx, sky_image, aovs, bake, displaced,
-                       shading_rate, shading_interpolation, pixel_samples)
+                       shading_rate, shading_interpolation, pixel_samples, pixel_filter)
         except ValueError as exc:
             raise ExportError(out_dir, str(exc)) from None
         written = sorted(p.name for p in tmp.iterdir())

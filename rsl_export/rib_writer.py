@@ -50,6 +50,7 @@ from .effects import ambient_for_sky, atmosphere_request, water_polygon
 from .effects import cloud_make_texture_requests, cloud_textures, sun_light_request
 from .modules import AOV_LINEAR, CONSTANT_SHADING, SHADER_NAME, ShaderParameter, comment_text
 from .numbers import format_float, format_float_array, format_int
+from .pixel_filter import DEFAULT_PIXEL_FILTER, supersample_of, supersampled_name
 from .world import (SHADOW_DEPTH, SHADOW_MAP, SHADOW_RESOLUTION, make_texture_request, sky_request,
                     sun_view)
 
@@ -575,7 +576,8 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
               shadow_resolution: int | None = None, aovs=(), textures=(),
               displaced=None, shading_rate: float = DEFAULT_SHADING_RATE,
               shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION,
-              pixel_samples: int | None = None) -> TileStats:
+              pixel_samples: int | None = None,
+              pixel_filter: str = DEFAULT_PIXEL_FILTER) -> TileStats:
     """Write the RIB scene to the text file ``fh``, streaming the patch mesh row band by band.
 
     ``heightmap`` is the terrain as Cycles sees it (z is measured from its
@@ -592,7 +594,10 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     ``displacement.DisplacedTerrain``) writes the coarse patch mesh displaced by the height
     texture instead of every sample; ``shading_rate`` and ``shading_interpolation`` (one of
     :data:`SHADING_INTERPOLATIONS`) the picture's ``ShadingRate`` and ``ShadingInterpolation``;
-    ``pixel_samples`` its ``PixelSamples`` per axis (None: ceil(sqrt(image samples))).
+    ``pixel_samples`` its ``PixelSamples`` per axis (None: ceil(sqrt(image samples)));
+    ``pixel_filter`` "mitchell" (Aqsis's ``"mitchell" 2 2``) or "cycles": the picture
+    ``pixel_filter.SUPERSAMPLE``× finer with a box, the same micropolygons and samples a
+    final pixel, into uncompressed float ``*_x4.exr`` files for ``pixel_filter.finish``.
     Returns what was written of the terrain.
     """
     rows, cols = heightmap.heights.shape
@@ -686,30 +691,46 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
     if skymap:
         w("# the picture of Cycles' world (lat-long) as a texture for the rtc_sky imager\n")
         w(make_texture_request() + "\n")
+    k = supersample_of(pixel_filter)
     w("# Frame 2: the picture\n")
     w("FrameBegin 2\n")
-    w(f"  Format {format_int(im.width)} {format_int(im.height)} 1\n")
+    if k > 1:
+        w(f"  # Cycles' pixel filter (--pixel-filter cycles): {k}x the scene's "
+          f"{format_int(im.width)}x{format_int(im.height)} with a one-pixel box, the same\n")
+        w("  # micropolygons and samples a final pixel; `rtc export-rsl --render` filters the\n")
+        w(f"  # *_x{k}.exr pictures with Cycles' Blackman-Harris (rsl_export/pixel_filter.py)\n")
+    w(f"  Format {format_int(im.width * k)} {format_int(im.height * k)} 1\n")
     if pixel_samples is None:
         w(f"  # image samples {format_int(im.samples)} -> ceil(sqrt) per axis\n")
     else:
         w("  # PixelSamples as the export asked (--pixel-samples)\n")
-    w(f"  PixelSamples {ps} {ps}\n")
-    w("  # Cycles' pixel filter is Blackman-Harris 1.5 px (sigma 0.42 px); of Aqsis's filters\n")
-    w("  # Mitchell 2x2 (its central lobe, sigma 0.42 px) comes closest to it (docs/aqsis.md)\n")
-    w("  PixelFilter \"mitchell\" 2 2\n")
-    w(f"  ShadingRate {format_float(shading_rate)}\n")
+    w(f"  PixelSamples {math.ceil(ps / k)} {math.ceil(ps / k)}\n")
+    if k > 1:
+        w("  PixelFilter \"box\" 1 1\n")
+    else:
+        w("  # Cycles' pixel filter is Blackman-Harris 1.5 px (sigma 0.42 px); of Aqsis's filters\n")
+        w("  # Mitchell 2x2 (its central lobe, sigma 0.42 px) comes closest to it (docs/aqsis.md)\n")
+        w("  PixelFilter \"mitchell\" 2 2\n")
+    w(f"  ShadingRate {format_float(shading_rate * k * k)}\n")
     w(f"  ShadingInterpolation {rib_string(shading_interpolation)}\n")
     w("  # no gain or gamma here: the rtc_sky imager writes the sRGB transfer function exactly\n")
     w("  Exposure 1 1\n")
-    w("  Quantize \"rgba\" 255 0 255 0.5\n")
-    w(f"  Display {rib_string(display_file)} \"file\" \"rgb\"\n")
+    fine = '"string exrpixeltype" ["float"]'
+    if k > 1:
+        fine += ' "string exrcompression" ["none"]'
+        w("  Quantize \"rgba\" 0 0 0 0\n")
+        w(f"  Display {rib_string(supersampled_name(display_file))} \"exr\" \"rgb\" {fine}\n")
+    else:
+        w("  Quantize \"rgba\" 255 0 255 0.5\n")
+        w(f"  Display {rib_string(display_file)} \"file\" \"rgb\"\n")
     for name in aovs:
         kind = "color" if name == AOV_LINEAR else "float"
+        file = supersampled_name(name + ".exr") if k > 1 else name + ".exr"
         w(f"  Declare {rib_string(name)} \"varying {kind}\"\n")
-        w(f"  Display {rib_string('+' + name + '.exr')} \"exr\" {rib_string(name)} "
-          "\"quantize\" [0 0 0 0] \"string exrpixeltype\" [\"float\"]\n")
+        w(f"  Display {rib_string('+' + file)} \"exr\" {rib_string(name)} "
+          f"\"quantize\" [0 0 0 0] {fine}\n")
     w("  # the world behind the terrain (Cycles' world as the camera sees it) and sRGB\n")
-    imager = sky_request(scene, effects, cam_matrix, im.width, im.height, skymap=skymap,
+    imager = sky_request(scene, effects, cam_matrix, im.width * k, im.height * k, skymap=skymap,
                          cloud_textures=clouds)
     w(f"  {imager}\n")
     w(f"  # horizontal FOV {format_float(cam.fov_deg)} deg -> RenderMan fov across the smaller "

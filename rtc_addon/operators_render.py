@@ -325,8 +325,8 @@ class RTC_OT_predict_quality(bpy.types.Operator):
 
 
 class RTC_OT_export_match_cycles(bpy.types.Operator):
-    """Set Shading Rate, Interpolation, Noise Texels and Pixel Samples to where Aqsis's layer
-    edges agree closest with Cycles' (about 3-7x Aqsis's time)"""
+    """Set Shading Rate, Interpolation, Noise Texels, Pixel Samples and Pixel Filter to where
+    Aqsis's layer edges agree closest with Cycles' (about 3-7x Aqsis's time)"""
 
     bl_idname = "rtc.export_match_cycles"
     bl_label = "Match Cycles"
@@ -382,7 +382,8 @@ class RTC_OT_export_rsl(bpy.types.Operator):
                                           shading_rate=props.export_shading_rate,
                                           shading_interpolation=props.export_shading_interpolation,
                                           noise_resolution=props.export_noise_resolution or None,
-                                          pixel_samples=props.export_pixel_samples or None)
+                                          pixel_samples=props.export_pixel_samples or None,
+                                          pixel_filter=props.export_pixel_filter)
         except (RTCError, OSError) as err:
             panel = getattr(err, "panel_message", None)
             self.report({"ERROR"}, panel() if panel is not None else str(err))

@@ -705,6 +705,14 @@ class RTC_SceneSettings(PropertyGroup):
         description="RenderMan PixelSamples of the picture, N x N a pixel, 1..64 (0 = from "
                     "the image's samples, the square root rounded up); 12 matches Cycles' "
                     "layer edges closer for about 1.1-1.3x Aqsis's time")
+    export_pixel_filter: EnumProperty(
+        name="Pixel Filter", default="mitchell",
+        description="How Aqsis's samples become pixels",
+        items=[("mitchell", "Mitchell", "Aqsis's Mitchell 2x2, the nearest of its filters to "
+                "Cycles'"),
+               ("cycles", "Cycles", "Cycles' Blackman-Harris 1.5 px: Aqsis renders 4x finer "
+                "with a box and Export and Render filters the picture down (layer edges "
+                "nearer Cycles')")])
     maps_dir: StringProperty(name="Maps Folder", description="Folder for Export Maps: height, "
                              "flow, curvature, aspect, exposure EXRs and the layer weights "
                              "(// = the .blend's folder; ~/RTC Terrain until it is saved)",

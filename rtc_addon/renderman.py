@@ -16,6 +16,8 @@ import time
 
 from ..rsl_export import aqsis as _aqsis
 from ..rsl_export.export import compile_hint, export_scene
+from ..rsl_export.pixel_filter import (CYCLES_FILTER_WIDTH, DEFAULT_PIXEL_FILTER, SUPERSAMPLE,
+                                       aqsis_images, finish)
 from ..rsl_export.rib_writer import (DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE,
                                      IMAGE_FILE, RIB_FILE)
 from ..terrain_model.effects import plan_effects
@@ -47,6 +49,7 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
                      shading_rate: float = DEFAULT_SHADING_RATE,
                      shading_interpolation: str = DEFAULT_SHADING_INTERPOLATION,
                      noise_resolution: int | None = None, pixel_samples: int | None = None,
+                     pixel_filter: str = DEFAULT_PIXEL_FILTER,
                      progress=None) -> RenderManResult:
     """Export ``scene`` for RenderMan into ``out_dir`` and, with ``render``, render it with Aqsis.
 
@@ -54,8 +57,9 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
     ``shading_rate``: the picture's RenderMan ShadingRate (> 0; 0.25 agrees closer with Cycles);
     ``shading_interpolation``: "smooth" or "constant"; ``noise_resolution``: texels of the baked
     noise along the map (None: 4 a pixel); ``pixel_samples``: PixelSamples per axis (None:
-    ceil(sqrt(image samples))); ``export.MATCHING_CYCLES`` holds the four for matching
-    Cycles' masks (docs/aqsis.md).
+    ceil(sqrt(image samples))); ``pixel_filter``: "mitchell" (Aqsis's) or "cycles" (4× finer
+    with a box, then Cycles' Blackman-Harris: ``rsl_export.pixel_filter``);
+    ``export.MATCHING_CYCLES`` holds the five for matching Cycles' masks (docs/aqsis.md).
     ``progress(text)`` gets one line per step. Raises an ``RTCError`` (ExportError,
     AqsisError) with one clear message; Aqsis is looked for before anything is written.
     """
@@ -73,7 +77,8 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
     files = export_scene(scene, out_dir, overwrite=overwrite, heightmap=hm, decimate=decimate,
                          sky_image=sky, noise=noise, shading_rate=shading_rate,
                          shading_interpolation=shading_interpolation,
-                         noise_resolution=noise_resolution, pixel_samples=pixel_samples)
+                         noise_resolution=noise_resolution, pixel_samples=pixel_samples,
+                         pixel_filter=pixel_filter)
     for f in files:
         say(f"wrote {f}")
     if not render:
@@ -84,7 +89,12 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
             _aqsis.compile_shader(tools, out_dir / n)
             say(f"compiled {n} with aqsl")
     say(f"rendering {RIB_FILE} with {tools.aqsis}")
-    result = _aqsis.render_rib(tools, out_dir, RIB_FILE, [IMAGE_FILE], progress=say)
+    result = _aqsis.render_rib(tools, out_dir, RIB_FILE, aqsis_images([IMAGE_FILE], pixel_filter),
+                               progress=say)
+    if pixel_filter == "cycles":
+        finish(out_dir, [IMAGE_FILE], (scene.image.width, scene.image.height))
+        say(f"filtered Aqsis's {SUPERSAMPLE}x picture with Cycles' Blackman-Harris "
+            f"{CYCLES_FILTER_WIDTH:g} px")
     image = out_dir / IMAGE_FILE
     say(f"wrote {image} ({result.seconds:.1f} s render)")
     return RenderManResult(tuple(files), image, result.seconds, sky is not None)

@@ -590,6 +590,7 @@ class RTC_PT_render(_SceneSectionPanel, bpy.types.Panel):
         box.prop(props, "export_shading_interpolation")
         box.prop(props, "export_noise_resolution")
         box.prop(props, "export_pixel_samples")
+        box.prop(props, "export_pixel_filter")
         box.operator("rtc.export_match_cycles", icon="SHADING_RENDERED")
         box.operator("rtc.export_rsl", text="Export and Render" if props.export_render
                      else "Export RSL/RIB", icon="EXPORT")

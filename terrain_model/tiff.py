@@ -3,7 +3,7 @@
 Blender builds without OpenImageIO's Python module (e.g. Debian's) must still
 export and build: the baked-noise and sky textures of the RenderMan export and
 the height texture of a displaced terrain are written here as little-endian,
-uncompressed, one-strip TIFFs — 1 (grey) or 3 (RGB) channels of 16-bit unsigned
+uncompressed, one-strip TIFFs — 1 (grey) or 3 (RGB) channels of 8- or 16-bit unsigned
 or 32-bit float samples — which libtiff (Aqsis's ``MakeTexture``) and
 OpenImageIO (Cycles' image loader) read. Pixels are streamed in row blocks, so
 a 16385² float map needs no second copy in memory.
@@ -22,7 +22,7 @@ _BLOCK_BYTES = 64 << 20
 
 
 def write_tiff(path, pixels, offset: float | None = None) -> None:
-    """Write (rows, cols) or (rows, cols, 1 | 3) ``uint16`` or ``float32`` pixels (row 0 =
+    """Write (rows, cols) or (rows, cols, 1 | 3) ``uint8``, ``uint16`` or ``float32`` pixels (row 0 =
     the top) to ``path``; ``offset`` (float32 only) is subtracted from every sample on the
     way, block by block (no full-size temporary)."""
     px = np.asarray(pixels)
@@ -31,12 +31,12 @@ def write_tiff(path, pixels, offset: float | None = None) -> None:
     if px.ndim != 3 or px.shape[2] not in (1, 3):
         raise ValueError(f"expected (rows, cols), (rows, cols, 1) or (rows, cols, 3) pixels, "
                          f"got shape {np.shape(pixels)}")
-    if px.dtype == np.uint16:
+    if px.dtype in (np.uint8, np.uint16):
         sample_format = 1
     elif px.dtype == np.float32:
         sample_format = 3
     else:
-        raise ValueError(f"expected uint16 or float32 pixels, got {px.dtype}")
+        raise ValueError(f"expected uint8, uint16 or float32 pixels, got {px.dtype}")
     if offset is not None and px.dtype != np.float32:
         raise ValueError("an offset is only for float32 pixels")
     rows, cols, channels = px.shape

@@ -1545,11 +1545,12 @@ _RIB_INSIDE_WORLD = {"LightSource", "Surface", "Basis", "PatchMesh", "Attribute"
 _RIB_BLOCKS = {"WorldBegin": "WorldEnd", "AttributeBegin": "AttributeEnd",
                "TransformBegin": "TransformEnd", "FrameBegin": "FrameEnd"}
 _RIB_TYPE_SIZE = {"float": 1, "integer": 1, "int": 1, "string": 1, "color": 3, "point": 3,
-                  "vector": 3, "normal": 3, "matrix": 16, "hpoint": 4}
+                  "vector": 3, "normal": 3, "matrix": 16, "hpoint": 4, "float[4]": 4}
 #: Predeclared parameter names (RI spec) and their types.
 _RIB_PREDECLARED = {"P": "point", "fov": "float", "intensity": "float", "lightcolor": "color",
                     "from": "point", "to": "point", "shader": "string", "Cs": "color",
-                    "Os": "color", "N": "normal", "depthfilter": "string", "quantize": "float"}
+                    "Os": "color", "N": "normal", "depthfilter": "string",
+                    "quantize": "float[4]"}      # Display's zero, one, min, max (Aqsis)
 
 
 @dataclass

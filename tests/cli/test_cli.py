@@ -130,13 +130,16 @@ def test_match_cycles_sets_the_export_quality_and_an_explicit_option_wins():
                                                            *extra]))
 
     assert options() == {"shading_rate": 1.0, "shading_interpolation": "smooth",
-                         "noise_resolution": None, "pixel_samples": None}
+                         "noise_resolution": None, "pixel_samples": None,
+                         "pixel_filter": "mitchell"}
     assert options("--match-cycles") == MATCHING_CYCLES
     assert MATCHING_CYCLES["shading_rate"] != 0.5
     assert options("--match-cycles", "--shading-rate", "0.5") == {**MATCHING_CYCLES,
                                                                   "shading_rate": 0.5}
     assert options("--noise-resolution", "1024")["noise_resolution"] == 1024
     assert options("--match-cycles", "--pixel-samples", "3")["pixel_samples"] == 3
+    assert options("--match-cycles", "--pixel-filter", "mitchell")["pixel_filter"] == "mitchell"
+    assert options("--pixel-filter", "cycles")["pixel_filter"] == "cycles"
 
 
 def test_missing_scene_file_in_process(capsys, tmp_path):

@@ -1,6 +1,6 @@
 """The layers' masks in the real Aqsis against Cycles', at RenderMan's usual shading and at the
 export's setting for matching Cycles (``--match-cycles``: ShadingRate 0.05, 12×12 pixel samples,
-the noise baked).
+the noise baked, Cycles' pixel filter).
 
 The default scene at 160×100: Cycles (64 spp, shader AOVs) and Aqsis (``Display "+…"`` of the
 shader's mask outputs, each its micropolygon's share: docs/aqsis.md "Crossovers filtered
@@ -22,6 +22,7 @@ pytest.importorskip("OpenImageIO")
 
 from rtc_terrain.rsl_export import aqsis  # noqa: E402
 from rtc_terrain.rsl_export.export import MATCHING_CYCLES  # noqa: E402
+from rtc_terrain.rsl_export.pixel_filter import SUPERSAMPLE  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -36,7 +37,8 @@ pytestmark = [pytest.mark.render,
 #: AOVs were moved to their micropolygons' centres) ...
 MIN_IOU_USUAL = 0.91
 #: ... and with the matching setting (measured 0.991–0.993 at 160×100 with ShadingRate 0.05,
-#: 12×12 samples, Cycles' masks at the surface's point and the filtered crossovers; 0.989–0.993
+#: 12×12 samples, Cycles' masks at the surface's point and the filtered crossovers, with
+#: Cycles' pixel filter as with Aqsis's Mitchell; 0.989–0.993
 #: without the filtering; 0.976–0.988 at ShadingRate 0.1 with
 #: 4×4, 0.968–0.983 with the old ShadingRate 0.03 constant and uncentred AOVs).
 MIN_IOU_MATCHED = 0.98
@@ -52,7 +54,10 @@ def test_the_matching_setting_brings_aqsis_masks_to_cycles(tmp_path):
     # bench_aqsis measures the whole setting
     _, matched, _, _, out = B.aqsis_render(scene, tmp_path,
                                            **{**MATCHING_CYCLES, "noise_resolution": None})
-    assert f'ShadingRate {MATCHING_CYCLES["shading_rate"]:g}\n' in (out / "terrain.rib").read_text()
+    rib = (out / "terrain.rib").read_text()
+    k = SUPERSAMPLE                                 # Cycles' filter: 4x finer, then filtered
+    assert f'ShadingRate {MATCHING_CYCLES["shading_rate"] * k * k:g}\n' in rib
+    assert f"Format {160 * k} {100 * k} 1\n" in rib and not list(out.glob("*_x4.exr"))
     terrain = cmasks[0] > 0.5
     assert terrain.mean() > 0.5
     report = {}

@@ -90,6 +90,39 @@ def test_every_preset_renders_clean_in_aqsis(preset, tmp_path):
 
 
 @needs_aqsis
+def test_cycles_pixel_filter_renders_finer_and_filters_down(tmp_path):
+    """``--pixel-filter cycles``: Aqsis renders 4x finer into ``*_x4.exr``, ``--render`` (and
+    ``pixel_filter.finish`` for the AOVs) filters them to the scene's size; the picture and
+    the masks are those of Aqsis's own filter, registered (no shift, no flip)."""
+    from rtc_terrain.rsl_export.pixel_filter import aqsis_images, finish
+
+    scene = _small(load_scene(ROOT / "scenes" / "default.toml"), 48, 30, 16)
+    lines = []
+    result = export_renderman(scene, tmp_path / "one", render=True, pixel_filter="cycles",
+                              progress=lines.append)
+    image = _read(result.image)
+    assert image.shape == (30, 48, 3) and np.all(np.isfinite(image)) and image.std() > 0
+    assert any("Blackman-Harris" in line for line in lines)
+    assert not list((tmp_path / "one").glob("*_x4.exr"))
+
+    names = aov_names(plan_for(scene, load_terrain(scene)))
+    outputs = [IMAGE_FILE] + [n + ".exr" for n in names]
+    got = {}
+    for pf in ("mitchell", "cycles"):
+        out = tmp_path / pf
+        files = export_scene(scene, out, aovs=True, pixel_filter=pf)
+        _render(out, files, aqsis_images(outputs, pf))
+        if pf == "cycles":
+            assert finish(out, outputs, (48, 30)) == [out / n for n in outputs]
+        _check_aovs(out, names[:-1], pf)
+        got[pf] = [_read(out / n) for n in outputs]
+    assert got["cycles"][0].shape == got["mitchell"][0].shape == (30, 48, 3)
+    assert np.abs(got["cycles"][0] - got["mitchell"][0]).mean() < 0.02
+    for a, b in zip(got["cycles"][1:-1], got["mitchell"][1:-1]):
+        assert np.abs(a - b).mean() < 0.02
+
+
+@needs_aqsis
 @pytest.mark.parametrize("case", ACCEPTED, ids=lambda c: c.name)
 def test_every_hard_case_renders_clean_in_aqsis(case, tmp_path):
     scene, heightmap, _, _ = case.make()

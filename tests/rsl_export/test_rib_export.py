@@ -547,3 +547,40 @@ def test_pixel_samples_are_the_users(tmp_path):
             export(tmp_path, scene, name=f"bad{bad}", pixel_samples=bad)
         assert "--pixel-samples" in str(exc.value)
         assert not (tmp_path / f"bad{bad}").exists()
+
+
+def test_cycles_pixel_filter_renders_the_picture_finer_with_a_box(tmp_path):
+    """``pixel_filter="cycles"`` (--pixel-filter cycles, Export › Pixel Filter): the picture
+    frame at 4× the size with a one-pixel box, ShadingRate × 16 and PixelSamples ⌈n / 4⌉ (the
+    same micropolygons and samples a final pixel), the image and every AOV as uncompressed
+    float ``*_x4.exr``, the imager told the finer size; the shadow frame and the terrain are
+    as with Aqsis's own filter. Another value: one ExportError naming the option."""
+    from rtc_terrain.rsl_export.rsl_writer import ExportError
+
+    scene = scene_with(camera=WHOLE_MAP)
+    w, h = scene.image.width, scene.image.height
+    own, _, _ = export(tmp_path, scene, name="own", aovs=True, shading_rate=0.05,
+                       pixel_samples=12)
+    out, doc, _ = export(tmp_path, scene, name="fine", aovs=True, shading_rate=0.05,
+                         pixel_samples=12, pixel_filter="cycles")
+    req = {r.name: r.args for r in doc.requests}
+    assert req["Format"] == [4 * w, 4 * h, 1]
+    assert req["PixelSamples"] == [3, 3]
+    assert req["PixelFilter"] == ["box", 1, 1]
+    assert req["ShadingRate"] == [pytest.approx(0.8)]
+    assert req["Quantize"] == ["rgba", 0, 0, 0, 0]
+    displays = [r.args for r in doc.requests if r.name == "Display"]
+    assert displays[0][:3] == ["terrain_x4.exr", "exr", "rgb"]
+    assert all(d[0].endswith("_x4.exr") for d in displays)
+    lines = [ln for ln in (out / "terrain.rib").read_text().split("# Frame 2")[1].splitlines()
+             if ln.strip().startswith("Display")]
+    assert len(lines) == len(displays) and all('"string exrcompression" ["none"]' in ln for ln in lines)
+    assert len(displays) == 1 + sum(1 for r in rp.parse_rib_file(own / "terrain.rib").picture()
+                                    .requests if r.name == "Display" and r.args[0][0] == "+")
+    rib, own_rib = (out / "terrain.rib").read_text(), (own / "terrain.rib").read_text()
+    assert f'"float width" [{4 * w}] "float height" [{4 * h}]' in rib
+    assert rib.split("# Frame 2")[0] == own_rib.split("# Frame 2")[0]
+    assert rib.split("WorldBegin")[-1] == own_rib.split("WorldBegin")[-1]
+    with pytest.raises(ExportError, match="pixel filter 'gaussian'") as exc:
+        export(tmp_path, scene, name="bad", pixel_filter="gaussian")
+    assert "--pixel-filter" in str(exc.value) and not (tmp_path / "bad").exists()

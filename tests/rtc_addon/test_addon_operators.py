@@ -704,15 +704,18 @@ def test_export_rsl(props, tmp_path):
     props.export_overwrite = True
     props.export_shading_interpolation = "constant"          # Match Cycles sets it back
     assert props.export_pixel_samples == 0                    # from the image's samples
+    assert props.export_pixel_filter == "mitchell"
     assert bpy.ops.rtc.export_match_cycles() == {"FINISHED"}
     assert (props.export_shading_rate, props.export_shading_interpolation,
-            props.export_noise_resolution, props.export_pixel_samples) == (
-                pytest.approx(0.05), "smooth", 2048, 12)
+            props.export_noise_resolution, props.export_pixel_samples,
+            props.export_pixel_filter) == (pytest.approx(0.05), "smooth", 2048, 12, "cycles")
     props.export_noise_resolution = 512                       # a small bake for the test
     assert bpy.ops.rtc.export_rsl() == {"FINISHED"}
     rib = (out / "terrain.rib").read_text()
-    assert "  ShadingRate 0.05\n  ShadingInterpolation \"smooth\"\n" in rib
-    assert "  PixelSamples 12 12\n" in rib
+    # Cycles' filter: 4x finer with a box, the same micropolygons and samples a final pixel
+    assert "  ShadingRate 0.8\n  ShadingInterpolation \"smooth\"\n" in rib
+    assert "  PixelSamples 3 3\n  PixelFilter \"box\" 1 1\n" in rib
+    assert 'Display "terrain_x4.exr" "exr" "rgb"' in rib
     props.export_noise_resolution = 100
     with pytest.raises(RuntimeError, match="Noise Texels to 0"):
         bpy.ops.rtc.export_rsl()
@@ -743,6 +746,15 @@ def test_export_and_render_with_aqsis_from_the_panel(props, tmp_path):
     image = tmp_path / "rsl" / "terrain.tiff"
     assert image.is_file() and image.stat().st_size > 0
     assert (tmp_path / "rsl" / "terrain_shader.slx").is_file()
+    # Pixel Filter › Cycles: Aqsis renders 4x finer, Export and Render filters it down
+    props.export_pixel_filter, props.export_overwrite = "cycles", True
+    assert bpy.ops.rtc.export_rsl() == {"FINISHED"}
+    img = bpy.data.images.load(str(image), check_existing=False)
+    try:
+        assert tuple(img.size) == (48, 30)
+    finally:
+        bpy.data.images.remove(img)
+    assert not list((tmp_path / "rsl").glob("*_x4.exr"))
 
 
 def test_export_and_render_work_in_an_unsaved_file(props, tmp_path, monkeypatch):
