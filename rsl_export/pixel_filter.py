@@ -19,6 +19,7 @@ import pathlib
 
 import numpy as np
 
+from ..terrain_model import memory
 from ..terrain_model.atomic import atomic_output
 from ..terrain_model.exr import read_exr, write_exr
 from ..terrain_model.tiff import write_tiff
@@ -26,7 +27,7 @@ from .rsl_writer import ExportError
 
 __all__ = ["PIXEL_FILTERS", "DEFAULT_PIXEL_FILTER", "SUPERSAMPLE", "CYCLES_FILTER_WIDTH",
            "supersample_of", "supersampled_name", "aqsis_images", "blackman_harris_down",
-           "finish"]
+           "memory_needed", "check_memory", "finish"]
 
 #: "mitchell": Aqsis filters (Mitchell 2×2, the nearest to Cycles' of its own); "cycles":
 #: Cycles' Blackman-Harris, applied after Aqsis renders :data:`SUPERSAMPLE`× the size.
@@ -36,6 +37,9 @@ DEFAULT_PIXEL_FILTER = "mitchell"
 SUPERSAMPLE = 4
 #: Cycles' default pixel filter width (Film › Pixel Filter, px); the exported scenes keep it.
 CYCLES_FILTER_WIDTH = 1.5
+#: Bytes :func:`finish` holds per float sample of the k× picture: the file read whole and its
+#: pixels (the first pass is k× smaller); measured peak growth 8.0 at 1280×800 RGB, 12 planned.
+BYTES_PER_FINE_SAMPLE = 12
 
 
 def supersample_of(pixel_filter: str) -> int:
@@ -83,39 +87,67 @@ def blackman_harris_down(img: np.ndarray, k: int, width: float = CYCLES_FILTER_W
     return out
 
 
+def memory_needed(size, channels: int = 3, k: int = SUPERSAMPLE) -> int:
+    """Bytes :func:`finish` holds at once for a ``size`` = (width, height) picture of
+    ``channels`` float channels: :data:`BYTES_PER_FINE_SAMPLE` a sample of the k× picture."""
+    return int(BYTES_PER_FINE_SAMPLE * int(size[0]) * k * int(size[1]) * k * int(channels))
+
+
+def check_memory(where, size, channels: int = 3, *, k: int = SUPERSAMPLE, budget=None) -> None:
+    """Refuse (one :class:`ExportError` at ``where``) a "cycles" filter whose k× picture
+    would not fit in what this process may grow by (``memory.budget``), before Aqsis runs."""
+    budget = budget if budget is not None else memory.budget()
+    need, allowed = memory_needed(size, channels, k), budget.growth_bytes
+    if allowed is not None and need > allowed:
+        cols, rows = int(size[0]) * k, int(size[1]) * k
+        raise ExportError(where, f"Cycles' pixel filter would need about "
+                          f"{memory.format_bytes(need)} to filter the {cols}x{rows} picture, "
+                          f"more than this machine allows now ({budget.describe()})",
+                          "use --pixel-filter mitchell or a smaller --res / image size",
+                          panel_fix="set Pixel Filter to Mitchell, or make the image smaller")
+
+
+def _fine(folder: pathlib.Path, name: str, cols: int, rows: int, k: int):
+    """Aqsis's k× picture for the output ``name``: (pixels, channels) in output order (R, G,
+    B for a ``.tiff``); ExportError for a missing, unreadable or misshapen one."""
+    src = folder / supersampled_name(name)
+    try:
+        px, channels, _ = read_exr(src)
+    except (OSError, ValueError) as exc:
+        raise ExportError(src, f"cannot read Aqsis's {k}x picture: {exc}",
+                          "render the folder's terrain.rib with aqsis first") from None
+    if px.shape[:2] != (rows * k, cols * k):
+        raise ExportError(src, f"is {px.shape[1]}x{px.shape[0]} px, expected "
+                          f"{cols * k}x{rows * k} ({k}x {cols}x{rows})",
+                          "render this export's terrain.rib again")
+    if name.endswith((".tif", ".tiff")):
+        rgb = [n for c in "RGB" for n in channels if n == c or n.endswith("." + c)][:3]
+        if len(rgb) != 3:
+            raise ExportError(src, f"holds channels {channels}, not R, G and B",
+                              "render this export's terrain.rib again")
+        order = [channels.index(n) for n in rgb]
+        return px[..., order], rgb
+    return px, channels
+
+
 def finish(folder, names, size, *, k: int = SUPERSAMPLE,
            width: float = CYCLES_FILTER_WIDTH) -> list:
     """Filter the ``*_x4.exr`` pictures Aqsis wrote in ``folder`` down to the outputs
     ``names`` at ``size`` = (width, height) px: a ``.tiff`` as 8-bit RGB (the sRGB picture,
     clipped and rounded, as Aqsis's ``Quantize "rgba" 255``), an ``.exr`` as float with
-    Aqsis's channel names. Each output is written atomically, then the fine pictures are
-    removed; a missing or misshapen one raises :class:`ExportError` naming it and writes
-    nothing. Returns the outputs' paths."""
+    Aqsis's channel names. Every fine picture is checked first (a missing or misshapen one
+    raises :class:`ExportError` naming it and nothing is written), then each is filtered
+    and written atomically in turn (one in memory at a time: :func:`memory_needed`) and the
+    fine pictures are removed. Returns the outputs' paths."""
     folder = pathlib.Path(os.fspath(folder))
     cols, rows = int(size[0]), int(size[1])
-    fine = []
     for name in names:
-        src = folder / supersampled_name(name)
-        try:
-            px, channels, _ = read_exr(src)
-        except (OSError, ValueError) as exc:
-            raise ExportError(src, f"cannot read Aqsis's {k}x picture: {exc}",
-                              "render the folder's terrain.rib with aqsis first") from None
-        if px.shape[:2] != (rows * k, cols * k):
-            raise ExportError(src, f"is {px.shape[1]}x{px.shape[0]} px, expected "
-                              f"{cols * k}x{rows * k} ({k}x {cols}x{rows})",
-                              "render this export's terrain.rib again")
-        order = list(range(len(channels)))
-        if name.endswith((".tif", ".tiff")):
-            rgb = [n for c in "RGB" for n in channels if n == c or n.endswith("." + c)][:3]
-            if len(rgb) != 3:
-                raise ExportError(src, f"holds channels {channels}, not R, G and B",
-                                  "render this export's terrain.rib again")
-            order = [channels.index(n) for n in rgb]
-        fine.append((name, src, px[..., order], [channels[i] for i in order]))
+        _fine(folder, name, cols, rows, k)
     written = []
-    for name, src, px, channels in fine:
+    for name in names:
+        px, channels = _fine(folder, name, cols, rows, k)
         out = blackman_harris_down(px, k, width)
+        del px
         dest = folder / name
         with atomic_output(dest, True, error=ExportError) as tmp:
             if name.endswith((".tif", ".tiff")):
@@ -123,7 +155,6 @@ def finish(folder, names, size, *, k: int = SUPERSAMPLE,
             else:
                 write_exr(tmp, out.astype(np.float32), channels=tuple(channels))
         written.append(dest)
-    for _, src, _, _ in fine:
-        src.unlink()
+    for name in names:
+        (folder / supersampled_name(name)).unlink()
     return written
-

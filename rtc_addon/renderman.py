@@ -17,7 +17,7 @@ import time
 from ..rsl_export import aqsis as _aqsis
 from ..rsl_export.export import compile_hint, export_scene
 from ..rsl_export.pixel_filter import (CYCLES_FILTER_WIDTH, DEFAULT_PIXEL_FILTER, SUPERSAMPLE,
-                                       aqsis_images, finish)
+                                       aqsis_images, check_memory, finish)
 from ..rsl_export.rib_writer import (DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE,
                                      IMAGE_FILE, RIB_FILE)
 from ..terrain_model.effects import plan_effects
@@ -65,6 +65,8 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
     """
     say = progress or (lambda text: None)
     out_dir = pathlib.Path(out_dir)
+    if render and pixel_filter == "cycles":          # the 4x picture must fit to be filtered
+        check_memory(out_dir, (scene.image.width, scene.image.height))
     tools = _aqsis.require_aqsis(out_dir) if render else None
     hm = load_terrain(scene)
     fx = plan_effects(scene, hm)

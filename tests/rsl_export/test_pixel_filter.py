@@ -7,11 +7,14 @@
   as 8-bit RGB TIFF (clipped, rounded), an AOV as a float OpenEXR with its channel names;
   the fine pictures go; a missing or misshapen one is one ExportError naming it, and no
   output is written or removed.
+* A 4× picture that would not fit in memory is refused before anything is rendered or
+  written, in the words of the CLI and of the panel.
 """
 
 from __future__ import annotations
 
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -87,3 +90,22 @@ def test_finish_refuses_a_missing_or_misshapen_picture_and_writes_nothing(tmp_pa
         finish(tmp_path, ["terrain.tiff", "out_eff_Snow.exr"], (16, 10))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out_eff_Rock_x4.exr",
                                                           "terrain_x4.exr"]
+
+
+def test_a_picture_too_big_to_filter_is_refused_before_anything_is_written(tmp_path, monkeypatch):
+    from rtc_terrain.rsl_export.pixel_filter import check_memory, memory_needed
+    from rtc_terrain.terrain_model.memory import MemoryBudget
+    from rtc_terrain.rtc_addon.renderman import export_renderman
+    from rtc_terrain.terrain_model.scene_io import load_scene
+
+    assert memory_needed((320, 200)) == 12 * 1280 * 800 * 3
+    check_memory(tmp_path, (320, 200), budget=MemoryBudget(10 << 30, None, 0))     # fits
+    with pytest.raises(ExportError, match=r"about 35 MB to filter the 1280x800 picture") as exc:
+        check_memory(tmp_path, (320, 200), budget=MemoryBudget(10 << 20, None, 0))
+    assert "--pixel-filter mitchell" in str(exc.value)
+    assert "Pixel Filter to Mitchell" in exc.value.panel_message()
+    monkeypatch.setenv("RTC_MEMORY_AVAILABLE_MB", "1")
+    scene = load_scene(pathlib.Path(__file__).resolve().parents[2] / "scenes" / "default.toml")
+    with pytest.raises(ExportError, match="Cycles' pixel filter would need"):
+        export_renderman(scene, tmp_path / "out", render=True, pixel_filter="cycles")
+    assert not (tmp_path / "out").exists()
