@@ -46,8 +46,7 @@ from rtc_terrain.node_groups.build import build_scene  # noqa: E402
 from rtc_terrain.node_groups.material import build_terrain_material, declare_aovs  # noqa: E402
 from rtc_terrain.rsl_export import aqsis  # noqa: E402
 from rtc_terrain.rsl_export.export import MATCHING_CYCLES, aov_names  # noqa: E402
-from rtc_terrain.rsl_export.pixel_filter import (DEFAULT_PIXEL_FILTER, aqsis_images,  # noqa: E402
-                                                 finish)
+from rtc_terrain.rsl_export.pixel_filter import DEFAULT_PIXEL_FILTER  # noqa: E402
 from rtc_terrain.rsl_export.rib_writer import IMAGE_FILE, RIB_FILE  # noqa: E402
 from rtc_terrain.rtc_addon.renderman import export_renderman  # noqa: E402
 from rtc_terrain.terrain_model.scene_io import load_scene  # noqa: E402
@@ -153,14 +152,12 @@ def aqsis_render(scene, work: pathlib.Path, shading_rate: float = 1.0,
     plan = plan_for(scene, hm)
     aovs = aov_names(plan)
     outputs = [IMAGE_FILE] + [n + ".exr" for n in aovs]
-    rendered = aqsis.render_rib(tools, out, RIB_FILE, aqsis_images(outputs, pixel_filter))
-    t1 = time.perf_counter()
-    if pixel_filter == "cycles":
-        finish(out, outputs, (scene.image.width, scene.image.height))
-    seconds = rendered.seconds + (time.perf_counter() - t1)
+    rendered = aqsis.render_export(tools, out, RIB_FILE, outputs,
+                                   (scene.image.width, scene.image.height),
+                                   pixel_filter=pixel_filter)
     image = _read(out / IMAGE_FILE)[..., :3]
     masks = {lp.index: _read(out / f"{name}.exr")[..., 0] for lp, name in zip(plan.layers, aovs)}
-    return image, masks, seconds, export_s, out
+    return image, masks, rendered.seconds, export_s, out
 
 
 def iou(a: np.ndarray, b: np.ndarray, where: np.ndarray):

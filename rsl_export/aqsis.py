@@ -32,8 +32,9 @@ import time
 
 from ..terrain_model.atomic import atomic_output
 from ..terrain_model.errors import PathError
+from . import pixel_filter as _pixel_filter
 
-__all__ = ["AqsisTools", "AqsisError", "AqsisRender", "find_aqsis", "HOW_TO_GET",
+__all__ = ["AqsisTools", "AqsisError", "AqsisRender", "find_aqsis", "HOW_TO_GET", "render_export",
            "compile_shader", "compile_shaders", "render_rib", "problem_lines"]
 
 #: Where build-aqsis.sh installs by default.
@@ -199,3 +200,22 @@ def render_rib(tools: AqsisTools, folder, rib_name: str, images, *, timeout_s: f
         return AqsisRender(tuple(moved), seconds, text)
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def render_export(tools: AqsisTools, folder, rib_name: str, outputs, size, *,
+                  pixel_filter: str = _pixel_filter.DEFAULT_PIXEL_FILTER,
+                  progress=None) -> AqsisRender:
+    """Render an export's ``folder/rib_name`` into its ``outputs`` (the image, AOV ``.exr``
+    names) at ``size`` = (width, height): :func:`render_rib` of what Aqsis writes for
+    ``pixel_filter``, then for "cycles" ``pixel_filter.finish`` (Cycles' filter, the
+    ``*_x4.exr`` pictures removed). ``seconds``: Aqsis's and the filtering."""
+    say = progress or (lambda text: None)
+    done = render_rib(tools, folder, rib_name, _pixel_filter.aqsis_images(outputs, pixel_filter),
+                      progress=progress)
+    if pixel_filter != "cycles":
+        return done
+    t0 = time.monotonic()
+    images = _pixel_filter.finish(folder, outputs, size)
+    say(f"filtered Aqsis's {_pixel_filter.SUPERSAMPLE}x picture with Cycles' Blackman-Harris "
+        f"{_pixel_filter.CYCLES_FILTER_WIDTH:g} px")
+    return AqsisRender(tuple(images), done.seconds + (time.monotonic() - t0), done.log)

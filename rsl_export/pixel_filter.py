@@ -21,7 +21,7 @@ import numpy as np
 
 from ..terrain_model import memory
 from ..terrain_model.atomic import atomic_output
-from ..terrain_model.exr import read_exr, write_exr
+from ..terrain_model.exr import read_exr, read_exr_header, write_exr
 from ..terrain_model.tiff import write_tiff
 from .rsl_writer import ExportError
 
@@ -108,16 +108,17 @@ def check_memory(where, size, channels: int = 3, *, k: int = SUPERSAMPLE, budget
 
 
 def _fine(folder: pathlib.Path, name: str, cols: int, rows: int, k: int):
-    """Aqsis's k× picture for the output ``name``: (pixels, channels) in output order (R, G,
-    B for a ``.tiff``); ExportError for a missing, unreadable or misshapen one."""
+    """Aqsis's k× picture for the output ``name``, checked from its header: (path, the
+    channels in output order: R, G, B for a ``.tiff``); ExportError for a missing,
+    unreadable or misshapen one."""
     src = folder / supersampled_name(name)
     try:
-        px, channels, _ = read_exr(src)
+        shape, channels, _ = read_exr_header(src)
     except (OSError, ValueError) as exc:
         raise ExportError(src, f"cannot read Aqsis's {k}x picture: {exc}",
                           "render the folder's terrain.rib with aqsis first") from None
-    if px.shape[:2] != (rows * k, cols * k):
-        raise ExportError(src, f"is {px.shape[1]}x{px.shape[0]} px, expected "
+    if shape != (rows * k, cols * k):
+        raise ExportError(src, f"is {shape[1]}x{shape[0]} px, expected "
                           f"{cols * k}x{rows * k} ({k}x {cols}x{rows})",
                           "render this export's terrain.rib again")
     if name.endswith((".tif", ".tiff")):
@@ -125,9 +126,8 @@ def _fine(folder: pathlib.Path, name: str, cols: int, rows: int, k: int):
         if len(rgb) != 3:
             raise ExportError(src, f"holds channels {channels}, not R, G and B",
                               "render this export's terrain.rib again")
-        order = [channels.index(n) for n in rgb]
-        return px[..., order], rgb
-    return px, channels
+        return src, rgb
+    return src, channels
 
 
 def finish(folder, names, size, *, k: int = SUPERSAMPLE,
@@ -135,18 +135,17 @@ def finish(folder, names, size, *, k: int = SUPERSAMPLE,
     """Filter the ``*_x4.exr`` pictures Aqsis wrote in ``folder`` down to the outputs
     ``names`` at ``size`` = (width, height) px: a ``.tiff`` as 8-bit RGB (the sRGB picture,
     clipped and rounded, as Aqsis's ``Quantize "rgba" 255``), an ``.exr`` as float with
-    Aqsis's channel names. Every fine picture is checked first (a missing or misshapen one
-    raises :class:`ExportError` naming it and nothing is written), then each is filtered
-    and written atomically in turn (one in memory at a time: :func:`memory_needed`) and the
-    fine pictures are removed. Returns the outputs' paths."""
+    Aqsis's channel names. Every fine picture's header is checked first (a missing or
+    misshapen one raises :class:`ExportError` naming it and nothing is written), then each
+    is read, filtered and written atomically in turn (one in memory at a time:
+    :func:`memory_needed`) and the fine pictures are removed. Returns the outputs' paths."""
     folder = pathlib.Path(os.fspath(folder))
     cols, rows = int(size[0]), int(size[1])
-    for name in names:
-        _fine(folder, name, cols, rows, k)
+    fine = [_fine(folder, name, cols, rows, k) for name in names]
     written = []
-    for name in names:
-        px, channels = _fine(folder, name, cols, rows, k)
-        out = blackman_harris_down(px, k, width)
+    for name, (src, channels) in zip(names, fine):
+        px, stored, _ = read_exr(src)
+        out = blackman_harris_down(px, k, width)[..., [stored.index(c) for c in channels]]
         del px
         dest = folder / name
         with atomic_output(dest, True, error=ExportError) as tmp:
@@ -155,6 +154,6 @@ def finish(folder, names, size, *, k: int = SUPERSAMPLE,
             else:
                 write_exr(tmp, out.astype(np.float32), channels=tuple(channels))
         written.append(dest)
-    for name in names:
-        (folder / supersampled_name(name)).unlink()
+    for src, _ in fine:
+        src.unlink()
     return written

@@ -725,9 +725,9 @@ def write_rib(fh, scene: Scene, heightmap: Heightmap, plan: ScenePlan, parameter
         w(f"  Display {rib_string(display_file)} \"file\" \"rgb\"\n")
     for name in aovs:
         kind = "color" if name == AOV_LINEAR else "float"
-        file = supersampled_name(name + ".exr") if k > 1 else name + ".exr"
+        shown = supersampled_name(name + ".exr") if k > 1 else name + ".exr"
         w(f"  Declare {rib_string(name)} \"varying {kind}\"\n")
-        w(f"  Display {rib_string('+' + file)} \"exr\" {rib_string(name)} "
+        w(f"  Display {rib_string('+' + shown)} \"exr\" {rib_string(name)} "
           f"\"quantize\" [0 0 0 0] {fine}\n")
     w("  # the world behind the terrain (Cycles' world as the camera sees it) and sRGB\n")
     imager = sky_request(scene, effects, cam_matrix, im.width * k, im.height * k, skymap=skymap,

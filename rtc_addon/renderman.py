@@ -16,8 +16,7 @@ import time
 
 from ..rsl_export import aqsis as _aqsis
 from ..rsl_export.export import compile_hint, export_scene
-from ..rsl_export.pixel_filter import (CYCLES_FILTER_WIDTH, DEFAULT_PIXEL_FILTER, SUPERSAMPLE,
-                                       aqsis_images, check_memory, finish)
+from ..rsl_export.pixel_filter import DEFAULT_PIXEL_FILTER, check_memory
 from ..rsl_export.rib_writer import (DEFAULT_SHADING_INTERPOLATION, DEFAULT_SHADING_RATE,
                                      IMAGE_FILE, RIB_FILE)
 from ..terrain_model.effects import plan_effects
@@ -91,12 +90,9 @@ def export_renderman(scene, out_dir, *, overwrite: bool = False, decimate: int |
             _aqsis.compile_shader(tools, out_dir / n)
             say(f"compiled {n} with aqsl")
     say(f"rendering {RIB_FILE} with {tools.aqsis}")
-    result = _aqsis.render_rib(tools, out_dir, RIB_FILE, aqsis_images([IMAGE_FILE], pixel_filter),
-                               progress=say)
-    if pixel_filter == "cycles":
-        finish(out_dir, [IMAGE_FILE], (scene.image.width, scene.image.height))
-        say(f"filtered Aqsis's {SUPERSAMPLE}x picture with Cycles' Blackman-Harris "
-            f"{CYCLES_FILTER_WIDTH:g} px")
+    result = _aqsis.render_export(tools, out_dir, RIB_FILE, [IMAGE_FILE],
+                                  (scene.image.width, scene.image.height),
+                                  pixel_filter=pixel_filter, progress=say)
     image = out_dir / IMAGE_FILE
     say(f"wrote {image} ({result.seconds:.1f} s render)")
     return RenderManResult(tuple(files), image, result.seconds, sky is not None)

@@ -25,7 +25,7 @@ import struct
 
 import numpy as np
 
-__all__ = ["write_exr", "read_exr", "EXR_MAGIC"]
+__all__ = ["write_exr", "read_exr", "read_exr_header", "EXR_MAGIC"]
 
 EXR_MAGIC = b"\x76\x2f\x31\x01"
 _VERSION = 2
@@ -142,13 +142,9 @@ def _channels(value: bytes) -> list:
     return out
 
 
-def read_exr(path) -> tuple:
-    """``(pixels, channels, attributes)`` of an uncompressed single-part scanline OpenEXR
-    with FLOAT channels: float32 (rows, cols, n) with row 0 the top, the channel names
-    (sorted, as stored) and ``{name: (type, raw bytes)}`` of the header. Raises
-    ``ValueError`` for anything else (compressed, tiled, multi-part, half)."""
-    with open(path, "rb") as fh:
-        data = fh.read()
+def _parse_header(data: bytes, path):
+    """(attributes, offset table position, channels, (x0, y0, cols, rows)) of the OpenEXR
+    header at the start of ``data``; ValueError for what :func:`read_exr` does not read."""
     if data[:4] != EXR_MAGIC:
         raise ValueError(f"{path}: not an OpenEXR file")
     (version,) = struct.unpack_from("<i", data, 4)
@@ -161,7 +157,38 @@ def read_exr(path) -> tuple:
     if any(kind != _FLOAT or xs != 1 or ys != 1 for _, kind, xs, ys in chans):
         raise ValueError(f"{path}: only FLOAT channels without subsampling, got {chans}")
     x0, y0, x1, y1 = struct.unpack("<4i", attrs["dataWindow"][1])
-    cols, rows, n = x1 - x0 + 1, y1 - y0 + 1, len(chans)
+    return attrs, pos, chans, (x0, y0, x1 - x0 + 1, y1 - y0 + 1)
+
+
+def read_exr_header(path) -> tuple:
+    """``((rows, cols), channels, attributes)`` of a file :func:`read_exr` reads, from its
+    header alone (read in growing blocks from 64 KiB); the same ValueErrors."""
+    with open(path, "rb") as fh:
+        data = fh.read(1 << 16)
+        if data[:4] != EXR_MAGIC:
+            raise ValueError(f"{path}: not an OpenEXR file")
+        while True:
+            try:
+                _read_attributes(data, 8)
+                break
+            except (ValueError, IndexError, struct.error):      # the header goes on
+                more = fh.read(len(data))
+                if not more:
+                    raise ValueError(f"{path}: the OpenEXR header is cut short") from None
+                data += more
+    attrs, _, chans, (_, _, cols, rows) = _parse_header(data, path)
+    return (rows, cols), [c[0] for c in chans], attrs
+
+
+def read_exr(path) -> tuple:
+    """``(pixels, channels, attributes)`` of an uncompressed single-part scanline OpenEXR
+    with FLOAT channels: float32 (rows, cols, n) with row 0 the top, the channel names
+    (sorted, as stored) and ``{name: (type, raw bytes)}`` of the header. Raises
+    ``ValueError`` for anything else (compressed, tiled, multi-part, half)."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    attrs, pos, chans, (x0, y0, cols, rows) = _parse_header(data, path)
+    n = len(chans)
     offsets = np.frombuffer(data, "<u8", rows, pos)
     out = np.empty((rows, cols, n), np.float32)
     for i, off in enumerate(offsets):
